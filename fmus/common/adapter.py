@@ -1,0 +1,144 @@
+"""Shared FMI 2.0 boilerplate for the pythonfmu adapters.
+
+A model adapter subclasses :class:`FmuAdapter`, declares each variable once with
+:meth:`FmuAdapter.declare` (name, causality, SI unit, display unit, description) and maps
+values onto a plain-Python model. ``to_xml`` adds what pythonfmu leaves out of the
+modelDescription: unit definitions, unit/displayUnit attributes and a complete ModelStructure.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any, Callable, Optional
+from xml.etree.ElementTree import Element, SubElement
+
+from pythonfmu import Boolean, Fmi2Causality, Fmi2Slave, Fmi2Variability, Integer, Real
+from pythonfmu.enums import Fmi2Initial, Fmi2Status
+
+from .units import UNITS
+
+_TYPES = {"Real": Real, "Integer": Integer, "Boolean": Boolean}
+
+
+@dataclass(frozen=True)
+class VariableSpec:
+    """Unit metadata pythonfmu cannot express, kept per variable name."""
+
+    unit: Optional[str]
+    display_unit: Optional[str]
+    minimum: Optional[float]
+    maximum: Optional[float]
+
+
+class FmuAdapter(Fmi2Slave):
+    """Base class of the project's Python FMUs."""
+
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__(**kwargs)
+        self._specs: dict[str, VariableSpec] = {}
+        self.error_count = 0
+
+    # -- declaration -------------------------------------------------------------------
+    def declare(
+        self,
+        name: str,
+        causality: str,
+        description: str,
+        *,
+        type_: str = "Real",
+        variability: Optional[str] = None,
+        unit: Optional[str] = None,
+        display_unit: Optional[str] = None,
+        minimum: Optional[float] = None,
+        maximum: Optional[float] = None,
+        initial: Optional[str] = None,
+        getter: Optional[Callable[[], Any]] = None,
+        setter: Optional[Callable[[Any], None]] = None,
+    ) -> None:
+        """Register one variable; the value lives in the attribute ``name`` unless a getter is given."""
+        if unit is not None and unit not in UNITS:
+            raise ValueError(f"variable {name!r}: unknown unit {unit!r}")
+        if display_unit is not None and display_unit not in UNITS[unit][1]:
+            raise ValueError(f"variable {name!r}: {display_unit!r} is not a display unit of {unit!r}")
+        if variability is None:
+            variability = {"parameter": "fixed", "input": "continuous" if type_ == "Real" else "discrete",
+                           "output": "continuous" if type_ == "Real" else "discrete"}.get(causality, "continuous")
+        kwargs: dict[str, Any] = dict(
+            causality=Fmi2Causality[causality],
+            variability=Fmi2Variability[variability],
+            description=description,
+        )
+        if initial is not None:
+            kwargs["initial"] = Fmi2Initial[initial]
+        if getter is not None:
+            kwargs["getter"] = getter
+        if setter is not None:
+            kwargs["setter"] = setter
+        self.register_variable(_TYPES[type_](name, **kwargs))
+        self._specs[name] = VariableSpec(unit, display_unit, minimum, maximum)
+
+    # -- errors ----------------------------------------------------------------------------
+    def log_error(self, message: str) -> None:
+        """Log an fmi2Error-level message (the caller then returns/raises so the call fails)."""
+        self.error_count += 1
+        self.log(message, Fmi2Status.error)
+
+    def check_finite(self, name: str, value: float) -> float:
+        """Reject NaN/inf values set by the host, naming the variable."""
+        value = float(value)
+        if not math.isfinite(value):
+            self.log_error(f"{name} = {value!r} is not a finite number")
+            raise ValueError(f"{name} = {value!r} is not a finite number")
+        return value
+
+    # -- modelDescription -----------------------------------------------------------------
+    def to_xml(self, model_options: dict[str, str] = dict()) -> Element:  # noqa: B006 (pythonfmu signature)
+        root = super().to_xml(model_options)
+        used = sorted({s.unit for s in self._specs.values() if s.unit is not None})
+        if used:
+            unit_defs = Element("UnitDefinitions")
+            for unit in used:
+                base, displays = UNITS[unit]
+                u = SubElement(unit_defs, "Unit", {"name": unit})
+                SubElement(u, "BaseUnit", {k: str(v) for k, v in base.items()})
+                for disp, factor in displays.items():
+                    SubElement(u, "DisplayUnit", {"name": disp, "factor": f"{factor:.16g}"})
+            root.insert(list(root).index(root.find("CoSimulation")) + 1, unit_defs)
+        for sv in root.find("ModelVariables"):
+            spec = self._specs.get(sv.get("name"))
+            typed = sv.find("Real")
+            if spec is None or typed is None:
+                continue
+            if spec.unit is not None:
+                typed.set("unit", spec.unit)
+            if spec.display_unit is not None:
+                typed.set("displayUnit", spec.display_unit)
+            if spec.minimum is not None:
+                typed.set("min", f"{spec.minimum:.16g}")
+            if spec.maximum is not None:
+                typed.set("max", f"{spec.maximum:.16g}")
+        self._rebuild_model_structure(root)
+        return root
+
+    @staticmethod
+    def _rebuild_model_structure(root: Element) -> None:
+        """Outputs and InitialUnknowns as FMI 2.0 section 2.2.8 requires (pythonfmu omits the latter)."""
+        structure = root.find("ModelStructure")
+        for child in list(structure):
+            structure.remove(child)
+        outputs, initial_unknowns = [], []
+        for index, sv in enumerate(root.find("ModelVariables"), start=1):
+            causality = sv.get("causality")
+            if causality == "output":
+                outputs.append(index)
+                initial_unknowns.append(index)
+            elif causality == "calculatedParameter":
+                initial_unknowns.append(index)
+        if outputs:
+            node = SubElement(structure, "Outputs")
+            for i in outputs:
+                SubElement(node, "Unknown", {"index": str(i)})
+        if initial_unknowns:
+            node = SubElement(structure, "InitialUnknowns")
+            for i in initial_unknowns:
+                SubElement(node, "Unknown", {"index": str(i)})
