@@ -1,0 +1,260 @@
+"""Payload cost J = m_p/m0 along a profile and its optimisation, Appendix B.
+
+J (Eq. B2) is integrated along a velocity grid under the quasi-steady assumption
+(gamma_i_dot = 0); between the points A and B where the profile violates q <= q_max the
+vehicle is taken along the q boundary, Eqs. (20)-(25), with its throttled thrust, so that A and
+B (which move with h_1, h_1') enter J as the paper's step 5 says. The sensitivities of Eq. (B4)
+use dVdot/dp from implicit differentiation of the balance B6-B7 (what Eqs. B5-B24 write out
+term by term) with the spline derivatives of Eqs. (B25)-(B32).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy import optimize
+
+from .flight_model import OnboardModel, q_boundary_flight, quasi_steady
+from .spline import Profile
+
+
+@dataclass(frozen=True)
+class Targets:
+    """Profile end conditions and optimisation settings (SI)."""
+
+    v1: float  # junction velocity V_1
+    vf: float  # V_f
+    hf: float  # h_f
+    hpf: float  # h_f'
+    q_max: float
+    h1_max: float
+    step_h1: float  # Delta h_1 of Eq. (B3)
+    step_h1p: float  # Delta h_1'
+    tolerance: float = 1e-4  # stop when J falls by more than this (Results)
+    max_iterations: int = 60
+    grid_points: int = 121
+
+
+@dataclass
+class Evaluation:
+    """J and what it was computed from."""
+
+    J: float
+    feasible: bool
+    v: np.ndarray
+    h: np.ndarray
+    vdot: np.ndarray
+    mass: np.ndarray
+    thrust: np.ndarray
+    q: np.ndarray
+    on_boundary: np.ndarray
+    v_a: float = math.nan  # point A (q boundary entry), nan if none
+    v_b: float = math.nan
+    gamma_c: float = math.nan
+
+
+def velocity_grid(profile: Profile, n: int) -> np.ndarray:
+    """Grid from the profile start to V_f, containing the segment knots."""
+    knots = [profile.v_start] + [s.vf for s in profile.segments]
+    parts = []
+    total = knots[-1] - knots[0]
+    for a, b in zip(knots[:-1], knots[1:]):
+        k = max(8, int(round(n * (b - a) / total)))
+        parts.append(np.linspace(a, b, k, endpoint=False))
+    parts.append(np.array([knots[-1]]))
+    return np.concatenate(parts)
+
+
+def _march_mass(v: np.ndarray, mass_levels: np.ndarray, m_vdot: np.ndarray, thrust: np.ndarray,
+                model: OnboardModel, m_start: float) -> tuple[np.ndarray, np.ndarray]:
+    """Integrate dm/dV = -T/(Isp g0 Vdot(V, m)) along the grid (Heun), Vdot from m*Vdot tables.
+
+    ``m_vdot[k, j]`` is m*Vdot at mass level k and grid point j: nearly linear in m, so a linear
+    interpolation over a few mass levels is accurate.
+    """
+    n = v.size
+    mass = np.empty(n)
+    vdot = np.empty(n)
+    flow = thrust / (model.isp * model.g0)
+    m_floor = float(mass_levels[0])
+
+    def accel(j: int, m: float) -> float:
+        return float(np.interp(m, mass_levels, m_vdot[:, j])) / m
+
+    m = m_start
+    for j in range(n):
+        mass[j] = m
+        vdot[j] = accel(j, m)
+        if j + 1 < n:
+            dv = v[j + 1] - v[j]
+            rate = flow[j] / max(vdot[j], 1e-3)
+            m_pred = max(m - rate * dv, m_floor)
+            rate2 = flow[j + 1] / max(accel(j + 1, m_pred), 1e-3)
+            m = max(m - 0.5 * (rate + rate2) * dv, m_floor)
+    return mass, vdot
+
+
+def evaluate(profile: Profile, model: OnboardModel, m_start: float, q_max: float, n: int = 121,
+             mass_levels: int = 6) -> Evaluation:
+    """J of Eq. (B2) for flying ``profile`` from its start with mass ``m_start``."""
+    v = velocity_grid(profile, n)
+    h = profile.h(v)
+    hp = profile.dh(v)
+    m_lo = 0.03 * model.m0
+    levels = np.geomspace(m_lo, max(m_start, 1.01 * m_lo), mass_levels)
+    grid_m = np.broadcast_to(levels[:, None], (mass_levels, v.size))
+    fc = quasi_steady(model, np.broadcast_to(v, grid_m.shape), np.broadcast_to(h, grid_m.shape),
+                      np.broadcast_to(hp, grid_m.shape), grid_m, model.thrust)
+    thrust = np.full(v.shape, model.thrust)
+    mass, vdot = _march_mass(v, levels, grid_m * fc.vdot, thrust, model, m_start)
+
+    def at_mass(table: np.ndarray) -> np.ndarray:
+        return np.array([np.interp(mass[j], levels, table[:, j]) for j in range(v.size)])
+
+    exact = quasi_steady(model, v, h, hp, mass, model.thrust)
+    q, feasible_pt, gamma_i = exact.q, exact.feasible, exact.gamma_i
+    on_ab = np.zeros(v.shape, dtype=bool)
+    v_a = v_b = g_c = math.nan
+    over = q > q_max
+    if over.any():
+        ia = int(np.argmax(over))
+        ib = len(over) - 1 - int(np.argmax(over[::-1]))
+        g_c = float(gamma_i[ia])
+        seg = slice(ia, ib + 1)
+        hq, hp_q, vdot_q, _, _, t_q = q_boundary_flight(
+            model, np.broadcast_to(v[seg], (mass_levels, ib + 1 - ia)), grid_m[:, seg], g_c, q_max)
+        ok = np.all((hp_q > 0) & (vdot_q > 0) & (t_q <= model.thrust), axis=0)
+        m_vdot = grid_m * fc.vdot
+        m_vdot[:, seg] = np.where(ok, grid_m[:, seg] * vdot_q, m_vdot[:, seg])
+        # throttle of Eq. (25) at the mass reached there (first-march estimate)
+        t_ab = np.array([np.interp(mass[ia + k], levels, t_q[:, k]) for k in range(ib + 1 - ia)])
+        thrust[seg] = np.where(ok, np.minimum(t_ab, model.thrust), model.thrust)
+        on_ab[seg] = ok
+        v_a, v_b = float(v[ia]), float(v[ib])
+        mass, vdot = _march_mass(v, levels, m_vdot, thrust, model, m_start)
+        q = np.where(on_ab, q_max, q)
+    feasible = bool(np.all(feasible_pt | on_ab) and mass[-1] > m_lo)
+    J = float(mass[-1] / model.m0)
+    return Evaluation(J, feasible, v, h, vdot, mass, thrust, q, on_ab, v_a, v_b, g_c)
+
+
+def _vdot_partials(model, v, h, hp, m, thrust, vdot):
+    """dF/dVdot, dF/dh, dF/dh' of the quasi-steady balance Vdot = F(Vdot, h, h') (B6-B7)."""
+    from .flight_model import _balance
+
+    zero = np.zeros_like(v)
+
+    def f(a, hh, hhp):
+        return _balance(model, v, hh, hhp, m, thrust, a, zero)[0]
+
+    ea = 1e-6 * np.maximum(np.abs(vdot), 1.0)
+    eh = 1e-3 * np.maximum(np.abs(h), 1.0)
+    ep = 1e-6 * np.maximum(np.abs(hp), 1e-2)
+    fa = (f(vdot + ea, h, hp) - f(vdot - ea, h, hp)) / (2 * ea)
+    fh = (f(vdot, h + eh, hp) - f(vdot, h - eh, hp)) / (2 * eh)
+    fp = (f(vdot, h, hp + ep) - f(vdot, h, hp - ep)) / (2 * ep)
+    return fa, fh, fp
+
+
+def sensitivities(profile: Profile, model: OnboardModel, ev: Evaluation) -> tuple[float, float]:
+    """dJ/dh_1 and dJ/dh_1' by Eq. (B4) (mass along the path frozen, segment AB excluded)."""
+    v, h = ev.v, ev.h
+    hp = profile.dh(v)
+    fa, fh, fp = _vdot_partials(model, v, h, hp, ev.mass, model.thrust, ev.vdot)
+    dh1, dh1p, dhp1, dhp1p = profile.sensitivities(v)
+    xi = 1.0 - fa  # the xi_1 of Eq. (B23)
+    k = model.thrust / (model.isp * model.m0 * model.g0)
+    out = []
+    for dh_dp, dhp_dp in ((dh1, dhp1), (dh1p, dhp1p)):
+        dvdot = (fh * dh_dp + fp * dhp_dp) / xi  # Eqs. (B18), (B24)
+        integrand = np.where(ev.on_boundary, 0.0, dvdot / ev.vdot**2)  # step 5: AB excluded
+        out.append(float(k * np.trapezoid(integrand, v)))
+    return out[0], out[1]
+
+
+@dataclass
+class OptimisationResult:
+    h1: float
+    h1p: float
+    J: float
+    iterations: int
+    converged: bool
+    evaluation: Evaluation
+    history: list[tuple[float, float, float]] = field(default_factory=list)
+
+
+def _build(start: tuple[float, float, float], targets: Targets, h1: float, h1p: float) -> Profile:
+    v0, h0, hp0 = start
+    v1 = targets.v1 if v0 < targets.v1 - 0.05 * (targets.vf - targets.v1) else v0 + 0.3 * (targets.vf - v0)
+    return Profile.two_segment(v0, h0, hp0, v1, h1, h1p, targets.vf, targets.hf, targets.hpf)
+
+
+def _clip(start, targets: Targets, h1: float, h1p: float) -> tuple[float, float]:
+    return min(max(h1, start[1]), targets.h1_max), max(h1p, 0.0)
+
+
+def optimise_signum(start: tuple[float, float, float], m_start: float, model: OnboardModel, targets: Targets,
+                    h1: float, h1p: float) -> OptimisationResult:
+    """The paper's SIGNUM gradient steps, Eq. (B3), with h_1' >= 0 and h_1 <= h_1max."""
+    h1, h1p = _clip(start, targets, h1, h1p)
+    prof = _build(start, targets, h1, h1p)
+    ev = evaluate(prof, model, m_start, targets.q_max, targets.grid_points)
+    best = (h1, h1p, ev, prof)
+    history = [(h1, h1p, ev.J)]
+    converged = False
+    it = 0
+    for it in range(1, targets.max_iterations + 1):
+        g1, g2 = sensitivities(best[3], model, best[2])
+        n1, n2 = _clip(start, targets, best[0] + targets.step_h1 * np.sign(g1), best[1] + targets.step_h1p * np.sign(g2))
+        if (n1, n2) == (best[0], best[1]):
+            converged = True  # pinned on the constraints
+            break
+        prof = _build(start, targets, n1, n2)
+        ev = evaluate(prof, model, m_start, targets.q_max, targets.grid_points)
+        history.append((n1, n2, ev.J))
+        if ev.J < best[2].J - targets.tolerance or (ev.J <= best[2].J and len(history) > 3
+                                                     and (n1, n2) in [(a, b) for a, b, _ in history[:-1]]):
+            converged = True
+            break
+        if ev.J >= best[2].J or not best[2].feasible:
+            best = (n1, n2, ev, prof)
+    return OptimisationResult(best[0], best[1], best[2].J, it, converged and best[2].feasible, best[2], history)
+
+
+def optimise_scipy(start: tuple[float, float, float], m_start: float, model: OnboardModel, targets: Targets,
+                   h1: float, h1p: float) -> OptimisationResult:
+    """Bounded quasi-Newton (L-BFGS-B) on the same J: the 'modern' mode."""
+    scale = np.array([10_000.0, 1.0])
+    lo = np.array([start[1], 0.0]) / scale
+    hi = np.array([targets.h1_max, 100.0]) / scale
+    cache: dict[tuple[float, float], Evaluation] = {}
+
+    def cost(x):
+        a, b = float(x[0] * scale[0]), float(x[1] * scale[1])
+        ev = evaluate(_build(start, targets, a, b), model, m_start, targets.q_max, targets.grid_points)
+        cache[(a, b)] = ev
+        return -ev.J if ev.feasible else 1.0 - ev.J
+
+    x0 = np.clip(np.array(_clip(start, targets, h1, h1p)) / scale, lo, hi)
+    res = optimize.minimize(cost, x0, method="L-BFGS-B", bounds=list(zip(lo, hi)),
+                            options={"maxiter": targets.max_iterations, "eps": 1e-4})
+    a, b = float(res.x[0] * scale[0]), float(res.x[1] * scale[1])
+    ev = cache.get((a, b)) or evaluate(_build(start, targets, a, b), model, m_start, targets.q_max, targets.grid_points)
+    return OptimisationResult(a, b, ev.J, int(res.nit), bool(res.success) and ev.feasible, ev)
+
+
+def optimise_terminal_slope(start: tuple[float, float], m_start: float, model: OnboardModel, targets: Targets,
+                            hp_guess: float) -> tuple[float, Evaluation]:
+    """Free slope h*' of the single terminal segment maximising J (bounded scalar search)."""
+    v0, h0 = start
+
+    def ev_for(hp):
+        return evaluate(Profile.single(v0, h0, hp, targets.vf, targets.hf, targets.hpf), model, m_start,
+                        targets.q_max, targets.grid_points)
+
+    hp_hi = max(4.0 * abs(targets.hf - h0) / max(targets.vf - v0, 1.0), 2.0 * abs(hp_guess), 1.0)
+    res = optimize.minimize_scalar(lambda hp: -ev_for(hp).J, bounds=(0.0, hp_hi), method="bounded",
+                                   options={"xatol": 1e-3})
+    hp = float(res.x)
+    return hp, ev_for(hp)

@@ -1,0 +1,70 @@
+"""Atmosphere: the paper's exponential density and a US Standard Atmosphere 1976 speed of sound.
+
+The paper fixes only the density model, rho = rho0 exp(beta h) with beta = -0.0000347/ft
+("Equation of Flight Path AB", Eq. 20). Mach number needs a speed of sound, which the paper
+does not give: we use the US-76 temperature profile (layers to 86 km geometric; isothermal at
+186.87 K above), a = sqrt(gamma R T).
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .constants import BETA, R_EARTH, RHO0
+
+GAMMA_AIR = 1.4
+R_AIR = 287.05287  # J/(kg K), US-76
+_R0_US76 = 6_356_766.0  # m, US-76 effective Earth radius for geopotential altitude
+# (base geopotential altitude m, base temperature K, lapse rate K/m)
+_US76_LAYERS = (
+    (0.0, 288.15, -0.0065),
+    (11_000.0, 216.65, 0.0),
+    (20_000.0, 216.65, 0.001),
+    (32_000.0, 228.65, 0.0028),
+    (47_000.0, 270.65, 0.0),
+    (51_000.0, 270.65, -0.0028),
+    (71_000.0, 214.65, -0.002),
+)
+_TOP_GEOPOTENTIAL = 84_852.0  # m, top of the US-76 lower layers
+_T_TOP = 186.87  # K, isothermal above (documented simplification of the 86-1000 km model)
+
+
+def density(h: float, rho0: float = RHO0, beta: float = BETA) -> float:
+    """Exponential density rho0 exp(beta h) (paper, Eq. 20's model); h in m."""
+    return rho0 * math.exp(beta * h)
+
+
+def temperature(h: float) -> float:
+    """US-76 kinetic temperature (K) at geometric altitude h (m); clamped below 0 m."""
+    z = max(h, 0.0)
+    hp = _R0_US76 * z / (_R0_US76 + z)  # geopotential altitude
+    if hp >= _TOP_GEOPOTENTIAL:
+        return _T_TOP
+    base_h, base_t, lapse = _US76_LAYERS[0]
+    for layer in _US76_LAYERS:
+        if hp >= layer[0]:
+            base_h, base_t, lapse = layer
+    return base_t + lapse * (hp - base_h)
+
+
+def speed_of_sound(h: float) -> float:
+    """a = sqrt(gamma R T(h)) in m/s."""
+    return math.sqrt(GAMMA_AIR * R_AIR * temperature(h))
+
+
+def density_array(h: np.ndarray, rho0: float = RHO0, beta: float = BETA) -> np.ndarray:
+    """Vectorised :func:`density` for the guidance's profile integrals."""
+    return rho0 * np.exp(beta * h)
+
+
+_H_TABLE = np.linspace(0.0, 200_000.0, 2001)
+_A_TABLE = np.array([speed_of_sound(float(h)) for h in _H_TABLE])
+
+
+def speed_of_sound_array(h: np.ndarray) -> np.ndarray:
+    """Vectorised speed of sound (linear interpolation of a 100 m table, exact at nodes)."""
+    return np.interp(h, _H_TABLE, _A_TABLE)
+
+
+__all__ = ["density", "temperature", "speed_of_sound", "density_array", "speed_of_sound_array", "R_EARTH"]

@@ -1,0 +1,283 @@
+"""3-DOF point-mass ascent dynamics in the inertial frame, Eqs. (1)-(6) of the paper.
+
+The plain-Python truth model behind Vehicle.fmu: :class:`VehicleParams` (what an SSP parameter
+set can change), :class:`Vehicle` (state, fixed-step RK4 propagation over a communication
+step with zero-order-hold controls) and :class:`Observation` (every quantity a guidance
+computer or a user reads).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, fields, replace
+
+from . import aero, atmosphere, earth
+from .constants import BETA, DEG, FT, G0, LBF, MU_EARTH, OMEGA_EARTH, R_EARTH, RHO0, SLUG, DRAG_C1, DRAG_C2
+
+
+@dataclass(frozen=True)
+class VehicleParams:
+    """Vehicle, Earth and launch parameters (SI). Defaults: docs/vehicle.md."""
+
+    thrust: float = 1_000_000.0 * LBF  # N, paper: 1,000,000 lb held constant
+    m0: float = 16_000.0 * SLUG  # kg, initial mass (project assumption)
+    isp: float = 430.0  # s, specific impulse (project assumption)
+    burnout_mass_ratio: float = 0.02  # engine stops when m <= this * m0 (propellant exhausted)
+    alpha: float = 2.0 * DEG  # rad, angle of attack held constant (paper: 2 deg baseline)
+    wing_area: float = 2_000.0 * FT**2  # m^2, S_W (project assumption)
+    body_diameter: float = 20.0 * FT  # m
+    body_length: float = 120.0 * FT  # m, cylindrical aft body
+    nose_semivertex: float = 15.0 * DEG  # rad
+    newtonian_cp_max: float = 2.0
+    drag_c1: float = DRAG_C1  # m^2, Appendix C
+    drag_c2: float = DRAG_C2  # kg, Appendix C
+    rho0: float = RHO0  # kg/m^3
+    beta: float = BETA  # 1/m
+    omega: float = OMEGA_EARTH  # rad/s
+    r_earth: float = R_EARTH  # m
+    mu: float = MU_EARTH  # m^3/s^2
+    g0: float = G0  # m/s^2, for mass flow T/(Isp g0)
+    latitude0: float = 0.0  # rad, launch site (paper: L = lambda = 0)
+    longitude0: float = 0.0  # rad
+    max_substep: float = 0.025  # s, RK4 sub-step inside a communication step
+
+    def validate(self) -> None:
+        """Raise ValueError naming the first non-physical parameter and its value."""
+        for f in fields(self):
+            value = getattr(self, f.name)
+            if not math.isfinite(value):
+                raise ValueError(f"{f.name} = {value!r} is not finite")
+        positive = ("thrust", "m0", "isp", "drag_c2", "r_earth", "mu", "g0", "max_substep")
+        for name in positive:
+            if getattr(self, name) <= 0.0:
+                raise ValueError(f"{name} = {getattr(self, name)!r} must be > 0")
+        for name in ("drag_c1", "rho0", "body_diameter", "body_length", "wing_area"):
+            if getattr(self, name) < 0.0:
+                raise ValueError(f"{name} = {getattr(self, name)!r} must be >= 0")
+        if self.beta >= 0.0:
+            raise ValueError(f"beta = {self.beta!r} must be < 0 (density falls with altitude)")
+        if not 0.0 <= self.burnout_mass_ratio < 1.0:
+            raise ValueError(f"burnout_mass_ratio = {self.burnout_mass_ratio!r} must be in [0, 1)")
+        if abs(self.latitude0) >= math.radians(89.0):
+            raise ValueError(f"latitude0 = {self.latitude0!r} rad: launch due east is undefined near a pole")
+        self.geometry().validate()
+
+    def geometry(self) -> aero.AeroGeometry:
+        return aero.AeroGeometry(self.wing_area, self.body_diameter, self.body_length,
+                                 self.nose_semivertex, self.newtonian_cp_max)
+
+
+@dataclass
+class Observation:
+    """Derived quantities at one instant (SI; angles in rad)."""
+
+    t: float = 0.0
+    position: tuple[float, float, float] = (0.0, 0.0, 0.0)  # inertial, m
+    velocity: tuple[float, float, float] = (0.0, 0.0, 0.0)  # inertial, m/s
+    altitude: float = 0.0
+    latitude: float = 0.0
+    longitude: float = 0.0
+    v_inertial: float = 0.0
+    v_earth: float = 0.0
+    gamma_inertial: float = 0.0
+    gamma_earth: float = 0.0
+    heading: float = 0.0  # of the Earth-relative velocity, from north towards east
+    h_dot: float = 0.0
+    v_inertial_dot: float = 0.0  # dV_i/dt, acceleration along the inertial path
+    dynamic_pressure: float = 0.0
+    mach: float = 0.0
+    mass: float = 0.0
+    thrust: float = 0.0
+    lift: float = 0.0
+    drag: float = 0.0
+    force_body_x: float = 0.0  # F_xb of Eq. (3), gravity included
+    force_body_z: float = 0.0  # F_zb of Eq. (5)
+    sensed_accel_x: float = 0.0  # non-gravitational acceleration along x_b
+    sensed_accel_z: float = 0.0  # along z_b
+    sensed_accel: float = 0.0  # magnitude, m/s^2
+    apogee_altitude: float = 0.0
+    perigee_altitude: float = 0.0
+    eccentricity: float = 0.0
+    specific_energy: float = 0.0
+    angular_momentum: float = 0.0
+
+
+@dataclass
+class _Forces:
+    accel: tuple[float, float, float]
+    mdot: float
+    thrust: float
+    lift: float
+    drag: float
+    q: float
+    mach: float
+    force_body: tuple[float, float]
+    sensed: tuple[float, float]
+
+
+class Vehicle:
+    """The boost vehicle: state, controls and fixed-step propagation."""
+
+    def __init__(self, params: VehicleParams | None = None) -> None:
+        self.params = params or VehicleParams()
+        self.params.validate()
+        self.reset()
+
+    def reset(self) -> None:
+        """At rest on the surface at the launch site (Appendix A, t = 0), full mass."""
+        p = self.params
+        r = earth.position_on_surface(p.latitude0, p.longitude0, p.r_earth)
+        v = earth.earth_rate_cross(r, p.omega)
+        self.t = 0.0
+        self.state = [*r, *v, p.m0]
+        self.lifted_off = False
+        self.impacted = False
+        self.burned_out = False
+        self._drag_area = aero.drag_area(p.m0, p.drag_c1, p.drag_c2)
+        self._geo = p.geometry()
+        self._cl_hyper = aero.hypersonic_lift_coefficient(p.alpha, self._geo)
+        self._controls = (0.0, 0.0)
+
+    def set_params(self, params: VehicleParams) -> None:
+        """Replace parameters (before the first step) and reset to the launch state."""
+        params.validate()
+        self.params = params
+        self.reset()
+
+    # -- forces, Eqs. (3)-(6) -----------------------------------------------------------
+    def _lift_coefficient(self, mach: float) -> float:
+        p = self.params
+        if mach < 5.0:
+            return aero.lift_coefficient(mach, p.alpha, self._geo)
+        return self._cl_hyper
+
+    def _forces(self, s: list[float], theta_t: float, throttle: float) -> _Forces:
+        p = self.params
+        r = (s[0], s[1], s[2])
+        v = (s[3], s[4], s[5])
+        m = s[6]
+        rn = earth.norm(r)
+        r_hat = (r[0] / rn, r[1] / rn, r[2] / rn)
+        h = rn - p.r_earth
+        g_acc = earth.gravity_acceleration(r, p.mu)
+        burning = m > p.burnout_mass_ratio * p.m0
+        thrust = p.thrust * throttle if burning else 0.0
+        xb, _, zb = earth.body_axes(r, v)
+        # thrust at gimbal angle theta_T above the local horizontal of the trajectory plane
+        horizontal = earth.cross(earth.cross(r_hat, xb), r_hat)
+        horizontal = earth.unit(horizontal)
+        ct, st = math.cos(theta_t), math.sin(theta_t)
+        f = [thrust * (ct * horizontal[i] + st * r_hat[i]) for i in range(3)]
+        # aerodynamics on the Earth-relative velocity
+        surf = earth.earth_rate_cross(r, p.omega)
+        ve = (v[0] - surf[0], v[1] - surf[1], v[2] - surf[2])
+        ve_n = earth.norm(ve)
+        rho = atmosphere.density(h, p.rho0, p.beta)
+        q = 0.5 * rho * ve_n * ve_n
+        lift = drag = mach = 0.0
+        if ve_n > 1e-9:
+            mach = ve_n / atmosphere.speed_of_sound(h)
+            drag = q * self._drag_area  # Appendix C
+            lift = q * p.wing_area * self._lift_coefficient(mach)  # L = q S_W C_L
+            ve_hat = (ve[0] / ve_n, ve[1] / ve_n, ve[2] / ve_n)
+            up = earth.dot(r_hat, ve_hat)
+            lift_dir = (r_hat[0] - up * ve_hat[0], r_hat[1] - up * ve_hat[1], r_hat[2] - up * ve_hat[2])
+            ln = earth.norm(lift_dir)
+            lift_dir = (lift_dir[0] / ln, lift_dir[1] / ln, lift_dir[2] / ln) if ln > 1e-12 else (0.0, 0.0, 0.0)
+            for i in range(3):
+                f[i] += -drag * ve_hat[i] + lift * lift_dir[i]
+        sensed = (earth.dot(f, xb) / m, earth.dot(f, zb) / m)
+        total = (f[0] + m * g_acc[0], f[1] + m * g_acc[1], f[2] + m * g_acc[2])
+        force_body = (earth.dot(total, xb), earth.dot(total, zb))  # Eqs. (3), (5); F_yb = 0 (4)
+        accel = (total[0] / m, total[1] / m, total[2] / m)  # Eq. (1)
+        mdot = -thrust / (p.isp * p.g0)
+        return _Forces(accel, mdot, thrust, lift, drag, q, mach, force_body, sensed)
+
+    def _derivative(self, s: list[float], theta_t: float, throttle: float) -> list[float]:
+        fr = self._forces(s, theta_t, throttle)
+        return [s[3], s[4], s[5], fr.accel[0], fr.accel[1], fr.accel[2], fr.mdot]
+
+    # -- propagation --------------------------------------------------------------------
+    def _on_pad_would_rise(self, theta_t: float, throttle: float) -> bool:
+        s = self.state
+        fr = self._forces(s, theta_t, throttle)
+        r = (s[0], s[1], s[2])
+        surf_centripetal = earth.cross((0.0, 0.0, self.params.omega), earth.earth_rate_cross(r, self.params.omega))
+        radial = earth.dot(earth.unit(r), (fr.accel[0] - surf_centripetal[0], fr.accel[1] - surf_centripetal[1],
+                                           fr.accel[2] - surf_centripetal[2]))
+        return radial > 0.0
+
+    def step(self, dt: float, theta_t: float, throttle: float) -> None:
+        """Advance by dt with controls held (zero-order hold), RK4 sub-steps <= max_substep."""
+        p = self.params
+        self._controls = (theta_t, throttle)
+        if self.impacted:
+            self.t += dt
+            return
+        if not self.lifted_off:
+            if self._on_pad_would_rise(theta_t, throttle):
+                self.lifted_off = True
+            else:  # held down on the pad: ride with the Earth, engines burning
+                s = self.state
+                m = s[6] + self._forces(s, theta_t, throttle).mdot * dt
+                self.t += dt
+                lat, lon = p.latitude0, p.longitude0 + p.omega * self.t
+                r = earth.position_on_surface(lat, lon, p.r_earth)
+                self.state = [*r, *earth.earth_rate_cross(r, p.omega), m]
+                return
+        n = max(1, math.ceil(dt / p.max_substep - 1e-9))
+        hs = dt / n
+        s = self.state
+        for _ in range(n):
+            k1 = self._derivative(s, theta_t, throttle)
+            k2 = self._derivative([s[i] + 0.5 * hs * k1[i] for i in range(7)], theta_t, throttle)
+            k3 = self._derivative([s[i] + 0.5 * hs * k2[i] for i in range(7)], theta_t, throttle)
+            k4 = self._derivative([s[i] + hs * k3[i] for i in range(7)], theta_t, throttle)
+            s = [s[i] + hs / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]) for i in range(7)]
+        self.state = s
+        self.t += dt
+        if s[6] <= p.burnout_mass_ratio * p.m0:
+            self.burned_out = True
+        if earth.norm(s[:3]) < p.r_earth:
+            self.impacted = True
+
+    # -- observation --------------------------------------------------------------------
+    def observe(self) -> Observation:
+        """All outputs at the current state, with the controls of the last step."""
+        p = self.params
+        s = self.state
+        theta_t, throttle = self._controls
+        r = (s[0], s[1], s[2])
+        v = (s[3], s[4], s[5])
+        rn = earth.norm(r)
+        vn = earth.norm(v)
+        r_hat = (r[0] / rn, r[1] / rn, r[2] / rn)
+        fr = self._forces(s, theta_t, throttle)
+        surf = earth.earth_rate_cross(r, p.omega)
+        ve = (v[0] - surf[0], v[1] - surf[1], v[2] - surf[2])
+        ve_n = earth.norm(ve)
+        c_ie = earth.inertial_to_earth_matrix(self.t, p.omega)
+        r_e = earth.matvec(c_ie, r)
+        lat, lon = earth.latitude_longitude(r_e)
+        ve_earth_axes = earth.matvec(c_ie, ve)
+        ned = earth.matvec(earth.earth_to_navigation_matrix(lat, lon), ve_earth_axes)
+        r_a, r_p, ecc = earth.orbit_apsides(r, v, p.mu)
+        h_dot = earth.dot(r_hat, v)
+        v_dot = earth.dot(fr.accel, v) / vn if vn > 0 else 0.0
+        hvec = earth.cross(r, v)
+        return Observation(
+            t=self.t, position=r, velocity=v, altitude=rn - p.r_earth, latitude=lat, longitude=lon,
+            v_inertial=vn, v_earth=ve_n,
+            gamma_inertial=math.asin(max(-1.0, min(1.0, h_dot / vn))) if vn > 0 else 0.0,
+            gamma_earth=math.asin(max(-1.0, min(1.0, earth.dot(r_hat, ve) / ve_n))) if ve_n > 1e-9 else 0.0,
+            heading=math.atan2(ned[1], ned[0]) if ve_n > 1e-9 else 0.5 * math.pi,
+            h_dot=h_dot, v_inertial_dot=v_dot if self.lifted_off and not self.impacted else 0.0,
+            dynamic_pressure=fr.q, mach=fr.mach, mass=s[6], thrust=fr.thrust, lift=fr.lift, drag=fr.drag,
+            force_body_x=fr.force_body[0], force_body_z=fr.force_body[1],
+            sensed_accel_x=fr.sensed[0], sensed_accel_z=fr.sensed[1],
+            sensed_accel=math.hypot(fr.sensed[0], fr.sensed[1]),
+            apogee_altitude=r_a - p.r_earth, perigee_altitude=r_p - p.r_earth, eccentricity=ecc,
+            specific_energy=0.5 * vn * vn - p.mu / rn, angular_momentum=earth.norm(hvec),
+        )
+
+
+__all__ = ["Vehicle", "VehicleParams", "Observation", "replace", "field"]
