@@ -1,0 +1,4 @@
+"""``python -m orchestrator`` entry point."""
+from .cli import main
+
+raise SystemExit(main())

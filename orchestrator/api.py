@@ -1,0 +1,196 @@
+"""Python API: :func:`load`, :func:`validate` and :func:`run` (returns a :class:`RunResult`)."""
+from __future__ import annotations
+
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Optional, Union
+
+import numpy as np
+
+from .errors import OrchestratorError, SspError
+from .execution import Execution, FmuCallError
+from .master import ALGORITHMS, master_order, step_times
+from .overrides import Overrides, resolve_overrides, start_values
+from .recording import FORMATS, Observer, ProgressBar, Recorder
+from .ssp import System, open_system
+from .validation import check_system, validate_path
+
+PathLike = Union[str, Path]
+DEFAULT_ALGORITHM = "gauss-seidel"
+
+
+@dataclass
+class RunResult:
+    """Outcome of :func:`run`; results up to a failure are kept."""
+
+    status: str  # "ok" or "failed: <component>.<call> at t=...: <message>" / "failed: interrupted"
+    time: np.ndarray
+    signals: dict[str, np.ndarray]
+    units: dict[str, Optional[str]]
+    steps: int  # completed macro steps
+    wall_s: float
+    fmu_time_s: float  # time spent inside FMU calls
+    stop_reason: str  # "stop time", "stop condition C.v at t=...", "error", "interrupted"
+    log: list[str] = field(default_factory=list)
+    output_path: Optional[Path] = None
+    algorithm: str = DEFAULT_ALGORITHM
+    step_size: float = 0.0
+
+    @property
+    def ok(self) -> bool:
+        return self.status == "ok"
+
+    @property
+    def overhead_fraction(self) -> float:
+        """Fraction of the wall time spent outside FMU calls (orchestrator overhead)."""
+        return 0.0 if self.wall_s <= 0 else max(0.0, 1.0 - self.fmu_time_s / self.wall_s)
+
+
+def load(path: PathLike) -> System:
+    """Load and validate an ``.ssp``/``.ssd`` system; raises :class:`SspError` listing every problem."""
+    system = open_system(path)
+    problems = check_system(system)
+    if problems:
+        system.close()
+        raise SspError(problems, f"invalid system {Path(path).name}")
+    return system
+
+
+def validate(path: PathLike) -> list[str]:
+    """Problems of an ``.ssp``/``.ssd`` system or of a single ``.fmu`` (empty when valid)."""
+    return validate_path(path)
+
+
+def _stop_checks(execution: Execution) -> tuple[np.ndarray, np.ndarray, list[str]]:
+    idx, thr, labels = [], [], []
+    for sc in execution.system.stop_conditions:
+        i = execution.slot(sc.component, sc.variable)
+        sig = execution.signals[i]
+        idx.append(i)
+        thr.append(0.5 if sig.type == "Boolean" else (0.0 if sc.threshold is None else sc.threshold))
+        labels.append(f"{sc.component}.{sc.variable}" + ("" if sig.type == "Boolean" else f" > {thr[-1]:g}"))
+    return np.array(idx, dtype=np.intp), np.array(thr), labels
+
+
+def run(system_path: Union[PathLike, System], *, step: Optional[float] = None, stop_time: Optional[float] = None,
+        algorithm: Optional[str] = None, overrides: Overrides = None, out_dir: Optional[PathLike] = None,
+        progress: Optional[bool] = None, output_format: str = "csv", output_name: Optional[str] = None,
+        observers: Optional[list[Observer]] = None) -> RunResult:
+    """Simulate a system with a fixed-step master.
+
+    Parameters:
+        system_path    ``.ssp``/``.ssd`` file (or a :class:`System` from :func:`load`)
+        step           macro step size; default: the master annotation's ``stepSize``
+        stop_time      default: ``DefaultExperiment/@stopTime``
+        algorithm      ``"jacobi"`` or ``"gauss-seidel"``; default: annotation, else gauss-seidel
+        overrides      ``{"Comp.var": value}`` or ``["Comp.var=value", ...]``, applied after parameter sets
+        out_dir        folder for the recording ``<system name>.csv`` (or ``.npz``); None: keep in memory only
+        progress       rich progress bar; None: only when stdout is a terminal
+        output_format  ``"csv"`` or ``"npz"``
+        observers      extra observers (``start``/``observe``/``finish``)
+
+    User mistakes raise :class:`SspError`/:class:`OrchestratorError`; FMU failures and interrupts
+    return a result with ``status`` starting with ``"failed:"`` (and the partial recording written).
+    """
+    own = not isinstance(system_path, System)
+    system = load(system_path) if own else system_path
+    try:
+        return _run(system, step, stop_time, algorithm, overrides, out_dir, progress, output_format, output_name,
+                    observers or [])
+    finally:
+        if own:
+            system.close()
+
+
+def _settings(system: System, step: Optional[float], stop_time: Optional[float], algorithm: Optional[str],
+              output_format: str) -> tuple[float, float, str]:
+    problems = []
+    algorithm = algorithm or system.algorithm or DEFAULT_ALGORITHM
+    if algorithm not in ALGORITHMS:
+        problems.append(f"algorithm '{algorithm}' is not one of {', '.join(ALGORITHMS)}")
+    h = step if step is not None else system.step_size
+    if h is None:
+        problems.append("no step size: pass step= or add <Master stepSize=...> (annotation org.boostsim.master)")
+    elif not (isinstance(h, (int, float)) and np.isfinite(h) and h > 0):
+        problems.append(f"step size {h!r} must be a positive number")
+    t_end = stop_time if stop_time is not None else system.stop_time
+    if t_end is None:
+        problems.append("no stop time: pass stop_time= or set DefaultExperiment/@stopTime")
+    elif not (isinstance(t_end, (int, float)) and np.isfinite(t_end) and t_end > system.start_time):
+        problems.append(f"stop time {t_end!r} must be a number greater than the start time {system.start_time:g}")
+    if output_format not in FORMATS:
+        problems.append(f"output format '{output_format}' is not one of {', '.join(FORMATS)}")
+    if problems:
+        raise OrchestratorError("invalid run settings:\n" + "\n".join(f"  - {p}" for p in problems))
+    return float(h), float(t_end), algorithm
+
+
+def _run(system: System, step: Optional[float], stop_time: Optional[float], algorithm: Optional[str],
+         overrides: Overrides, out_dir: Optional[PathLike], progress: Optional[bool], output_format: str,
+         output_name: Optional[str], observers: list[Observer]) -> RunResult:
+    h, t_end, algorithm = _settings(system, step, stop_time, algorithm, output_format)
+    user = resolve_overrides(system, overrides)  # validated before any FMU is loaded
+    values_to_set = start_values(system, user=user)
+    order = master_order(list(system.components), system.order)
+    steps = step_times(system.start_time, t_end, h)
+    master_step = ALGORITHMS[algorithm]
+    recorder = Recorder()
+    if progress is None:
+        progress = sys.stdout.isatty()
+    all_observers: list[Observer] = [recorder] + list(observers) + ([ProgressBar(system.name)] if progress else [])
+
+    wall0 = time.perf_counter()
+    status, reason, done = "ok", "stop time", 0
+    execution = Execution(system, order)
+    failed = False
+    try:
+        values = execution.values
+        stop_idx, stop_thr, stop_labels = _stop_checks(execution)
+        has_stops = len(stop_idx) > 0
+        for obs in all_observers:
+            obs.start(execution.signals, len(steps), system.start_time, t_end)
+        try:
+            execution.instantiate(system.start_time, t_end, values_to_set)
+            execution.initialize(system.start_time)
+            for obs in all_observers:
+                obs.observe(system.start_time, values)
+            slaves = execution.slaves
+            observe = [obs.observe for obs in all_observers]
+            for t, dt in steps:
+                master_step(slaves, values, t, dt)
+                done += 1
+                t_new = system.start_time + done * h if dt == h else t_end
+                for fn in observe:
+                    fn(t_new, values)
+                if has_stops:
+                    hit = values[stop_idx] > stop_thr
+                    if hit.any():
+                        reason = f"stop condition {stop_labels[int(np.argmax(hit))]} at t={t_new:.17g}"
+                        break
+        except FmuCallError as e:
+            failed = True
+            msgs = execution.messages_of(e.component)
+            status = f"failed: {e}" + ("".join(f"\n  {m}" for m in msgs) if msgs else "")
+            reason = "error"
+        except KeyboardInterrupt:
+            failed = True
+            status, reason = "failed: interrupted", "interrupted"
+        finally:
+            for obs in all_observers:
+                try:
+                    obs.finish(status)
+                except Exception:
+                    pass
+    finally:
+        execution.close(terminate=not failed)
+        wall = time.perf_counter() - wall0
+        output_path = None
+        if out_dir is not None:  # also after a failure: partial results
+            output_path = recorder.write(Path(out_dir) / f"{output_name or system.name}.{output_format}",
+                                         output_format)
+    return RunResult(status=status, time=recorder.time, signals=recorder.columns(),
+                     units={s.name: s.unit for s in execution.signals}, steps=done, wall_s=wall,
+                     fmu_time_s=execution.fmu_time, stop_reason=reason, log=[str(m) for m in execution.log],
+                     output_path=output_path, algorithm=algorithm, step_size=h)

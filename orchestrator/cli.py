@@ -1,0 +1,55 @@
+"""Generic command line: ``python -m orchestrator run|validate PATH ...``.
+
+Exit codes: 0 success, 1 failed run (FMU error, interrupt), 2 user mistake (invalid system/options).
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+from typing import Optional, Sequence
+
+from .errors import OrchestratorError
+
+
+def _parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="python -m orchestrator", description="FMI 2.0 / SSP 1.0 co-simulation")
+    sub = p.add_subparsers(dest="command", required=True)
+    v = sub.add_parser("validate", help="validate an .ssp/.ssd system or an .fmu")
+    v.add_argument("path")
+    r = sub.add_parser("run", help="simulate an .ssp/.ssd system")
+    r.add_argument("path")
+    r.add_argument("--step", type=float, help="macro step size [s] (default: master annotation)")
+    r.add_argument("--stop-time", type=float, help="stop time [s] (default: DefaultExperiment/@stopTime)")
+    r.add_argument("--algorithm", choices=["jacobi", "gauss-seidel"], help="master algorithm")
+    r.add_argument("--set", dest="overrides", action="append", default=[], metavar="COMPONENT.VARIABLE=VALUE",
+                   help="override a parameter or input start value (repeatable)")
+    r.add_argument("--out-dir", default="out", help="folder for the recording (default: out)")
+    r.add_argument("--format", dest="output_format", choices=["csv", "npz"], default="csv")
+    r.add_argument("--no-progress", dest="progress", action="store_false", default=None,
+                   help="no progress bar (default: shown when stdout is a terminal)")
+    return p
+
+
+def main(argv: Optional[Sequence[str]] = None) -> int:
+    args = _parser().parse_args(argv)
+    from . import api
+
+    try:
+        if args.command == "validate":
+            problems = api.validate(args.path)
+            for problem in problems:
+                print(problem, file=sys.stderr)
+            print(f"{args.path}: {'valid' if not problems else f'{len(problems)} problem(s)'}")
+            return 2 if problems else 0
+        result = api.run(args.path, step=args.step, stop_time=args.stop_time, algorithm=args.algorithm,
+                         overrides=args.overrides, out_dir=args.out_dir, progress=args.progress,
+                         output_format=args.output_format)
+    except OrchestratorError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    print(f"status: {result.status}")
+    print(f"stop reason: {result.stop_reason}; steps: {result.steps}; wall {result.wall_s:.3f} s, "
+          f"inside FMUs {result.fmu_time_s:.3f} s (overhead {100 * result.overhead_fraction:.1f} %)")
+    if result.output_path is not None:
+        print(f"results: {result.output_path}")
+    return 0 if result.ok else 1

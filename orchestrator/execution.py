@@ -1,0 +1,313 @@
+"""One co-simulation execution: instantiated FMUs (slaves), pre-resolved connections and the value buffer.
+
+libcosim-like roles: an :class:`Execution` owns the slaves and the shared value buffer; a master
+algorithm (:mod:`orchestrator.master`) advances it; observers (:mod:`orchestrator.recording`) read
+the buffer after each step; manipulators (:mod:`orchestrator.overrides`) set start values.
+
+Performance: every recorded output of every slave lives in one float64 buffer ``values``.  Each slave
+fetches its outputs with one ``fmi2GetReal``/``fmi2GetInteger``/``fmi2GetBoolean`` call per type into
+preallocated ctypes arrays (numpy views), and computes its inputs with one vectorised gather
+``a * values[src] + b`` per type.  No dicts are built per step.
+"""
+from __future__ import annotations
+
+import ctypes
+import shutil
+import tempfile
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable, Optional
+
+import numpy as np
+
+from .ssp import System, safe_extract
+from .validation import connection_map, fmu_name, variable_unit_name, variables
+
+_perf = time.perf_counter
+_CTYPES = {"Real": ctypes.c_double, "Integer": ctypes.c_int, "Boolean": ctypes.c_int}
+_NP = {"Real": np.float64, "Integer": np.int32, "Boolean": np.int32}
+_TYPES = ("Real", "Integer", "Boolean")
+STATUS_LABELS = ["OK", "WARNING", "DISCARD", "ERROR", "FATAL", "PENDING"]
+
+
+class FmuCallError(Exception):
+    """An FMI call of a slave failed (fmi2Discard/Error/Fatal or a Python exception)."""
+
+    def __init__(self, component: str, call: str, t: float, cause: BaseException) -> None:
+        self.component, self.call, self.t, self.cause = component, call, t, cause
+        super().__init__(f"{component}.{call} at t={t:.17g}: {cause}")
+
+
+@dataclass
+class LogMessage:
+    """A message the FMU passed to the logger callback."""
+
+    instance: str
+    status: int
+    category: str
+    message: str
+
+    def __str__(self) -> str:
+        label = STATUS_LABELS[self.status] if 0 <= self.status < len(STATUS_LABELS) else str(self.status)
+        return f"[{label}] {self.instance}: {self.message}"
+
+
+class _Port:
+    """Pre-resolved value references and ctypes buffers of one variable type of one slave."""
+
+    __slots__ = ("vr", "buf", "view", "n")
+
+    def __init__(self, type_: str, vrs: list[int]) -> None:
+        self.n = len(vrs)
+        self.vr = (ctypes.c_uint * max(self.n, 1))(*vrs)
+        self.buf = (_CTYPES[type_] * max(self.n, 1))()
+        self.view = np.frombuffer(self.buf, dtype=_NP[type_], count=self.n)
+
+
+@dataclass
+class Slave:
+    """One instantiated FMU with its outputs' slots in the value buffer and its input gathers."""
+
+    name: str
+    fmu: Any  # fmpy.fmi2.FMU2Slave
+    outputs: dict[str, _Port] = field(default_factory=dict)  # type -> port
+    out_slices: dict[str, slice] = field(default_factory=dict)
+    inputs: dict[str, _Port] = field(default_factory=dict)
+    in_src: dict[str, np.ndarray] = field(default_factory=dict)
+    in_factor: dict[str, np.ndarray] = field(default_factory=dict)
+    in_offset: dict[str, np.ndarray] = field(default_factory=dict)
+    fmu_time: float = 0.0
+    instantiated: bool = False
+
+    def prepare(self) -> None:
+        """Freeze the per-step call lists (tuples of bound functions and arguments)."""
+        c = self.fmu.component
+        self._get = tuple((getattr(self.fmu, f"fmi2Get{t}"), c, p.vr, p.n, p.buf, p.view, self.out_slices[t], t)
+                          for t, p in self.outputs.items() if p.n)
+        self._set = tuple((getattr(self.fmu, f"fmi2Set{t}"), c, p.vr, p.n, p.buf, p.view, self.in_src[t],
+                           self.in_factor[t], self.in_offset[t], t)
+                          for t, p in self.inputs.items() if p.n)
+        self._step = self.fmu.fmi2DoStep
+
+    def get_outputs(self, values: np.ndarray, t: float) -> None:
+        """Copy the slave's outputs into the value buffer (one FMI call per type)."""
+        for fn, c, vr, n, buf, view, sl, type_ in self._get:
+            t0 = _perf()
+            try:
+                fn(c, vr, n, buf)
+            except Exception as e:
+                raise FmuCallError(self.name, f"fmi2Get{type_}", t, e) from e
+            finally:
+                self.fmu_time += _perf() - t0
+            values[sl] = view
+
+    def set_inputs(self, values: np.ndarray, t: float) -> None:
+        """Set the slave's connected inputs from the value buffer (one FMI call per type)."""
+        for fn, c, vr, n, buf, view, src, a, b, type_ in self._set:
+            if type_ == "Real":
+                view[:] = a * values[src] + b
+            else:
+                view[:] = values[src]
+            t0 = _perf()
+            try:
+                fn(c, vr, n, buf)
+            except Exception as e:
+                raise FmuCallError(self.name, f"fmi2Set{type_}", t, e) from e
+            finally:
+                self.fmu_time += _perf() - t0
+
+    def do_step(self, t: float, h: float) -> None:
+        t0 = _perf()
+        try:
+            self._step(self.fmu.component, t, h, 1)
+        except Exception as e:
+            raise FmuCallError(self.name, "fmi2DoStep", t, e) from e
+        finally:
+            self.fmu_time += _perf() - t0
+
+    def call(self, call: str, t: float, fn: Callable[..., Any], *args: Any) -> Any:
+        """Run a (non per-step) FMU call, timing it and attributing failures to ``call``."""
+        t0 = _perf()
+        try:
+            return fn(*args)
+        except Exception as e:
+            raise FmuCallError(self.name, call, t, e) from e
+        finally:
+            self.fmu_time += _perf() - t0
+
+
+@dataclass
+class Signal:
+    """A recorded output: ``Component.variable`` with its unit and slot in the value buffer."""
+
+    name: str
+    unit: Optional[str]
+    type: str
+    index: int
+
+
+class Execution:
+    """Instantiated system ready to initialise and step (use as a context manager to free the FMUs)."""
+
+    def __init__(self, system: System, order: list[str]) -> None:
+        self.system = system
+        self.order = order
+        self.slaves: list[Slave] = []
+        self.signals: list[Signal] = []
+        self.log: list[LogMessage] = []
+        self._callbacks: list[Any] = []  # ctypes callback structs must outlive the FMUs
+        self._dirs: list[str] = []
+        self.values = np.zeros(0)
+        self._layout()
+
+    # -- setup -----------------------------------------------------------------------------------
+    def _layout(self) -> None:
+        """Assign buffer slots: per component (in order), per type, outputs in modelDescription order."""
+        index = 0
+        self._out_vars: dict[str, dict[str, list[Any]]] = {}
+        self._slot: dict[tuple[str, str], int] = {}
+        for name in self.order:
+            by_type: dict[str, list[Any]] = {t: [] for t in _TYPES}
+            for v in variables(self.system, name).values():
+                if v.causality == "output" and v.type in by_type:
+                    by_type[v.type].append(v)
+            self._out_vars[name] = by_type
+            for t in _TYPES:
+                for v in by_type[t]:
+                    self._slot[(name, v.name)] = index
+                    self.signals.append(Signal(f"{name}.{v.name}", variable_unit_name(v), t, index))
+                    index += 1
+        self.values = np.zeros(index)
+
+    def slot(self, component: str, variable: str) -> int:
+        """Index of an output in the value buffer."""
+        return self._slot[(component, variable)]
+
+    def _logger(self, instance_filter: Optional[str] = None) -> Any:
+        from fmpy.fmi2 import (fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE, fmi2CallbackFunctions,
+                               fmi2CallbackLoggerTYPE)
+        from fmpy.fmi1 import calloc, free
+
+        log = self.log
+
+        def logger(env: Any, instance: bytes, status: int, category: bytes, message: bytes) -> None:
+            dec = lambda b: b.decode("utf-8", "replace") if b else ""  # noqa: E731
+            log.append(LogMessage(dec(instance), int(status), dec(category), dec(message)))
+
+        cb = fmi2CallbackFunctions()
+        cb.logger = fmi2CallbackLoggerTYPE(logger)
+        cb.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+        cb.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+        try:
+            from fmpy.logging import addLoggerProxy
+
+            addLoggerProxy(ctypes.byref(cb))  # formats the printf-style varargs
+        except Exception:  # pragma: no cover - proxy unavailable: messages stay unformatted
+            pass
+        self._callbacks.append(cb)
+        return cb
+
+    def instantiate(self, start_time: float, stop_time: float,
+                    start_values: list[tuple[str, str, Any]]) -> None:
+        """Extract each FMU once, instantiate, set up the experiment and apply ``start_values``."""
+        from fmpy.fmi2 import FMU2Slave
+
+        extracted: dict[Path, str] = {}
+        for name in self.order:
+            comp = self.system.components[name]
+            md = self.system.model_descriptions[name]
+            key = comp.fmu_path.resolve()
+            if key not in extracted:
+                d = tempfile.mkdtemp(prefix=f"orchestrator-{Path(comp.source).stem}-")
+                self._dirs.append(d)
+                safe_extract(comp.fmu_path, d, fmu_name(comp))
+                extracted[key] = d
+            fmu = FMU2Slave(guid=md.guid, unzipDirectory=extracted[key],
+                            modelIdentifier=md.coSimulation.modelIdentifier, instanceName=name)
+            slave = Slave(name, fmu)
+            self.slaves.append(slave)
+            slave.call("fmi2Instantiate", start_time, fmu.instantiate, False, self._logger(), False)
+            slave.instantiated = True
+            slave.call("fmi2SetupExperiment", start_time, fmu.setupExperiment, None, start_time, stop_time)
+            for t in _TYPES:
+                slave.outputs[t] = _Port(t, [v.valueReference for v in self._out_vars[name][t]])
+                slave.out_slices[t] = slice(self.slot(name, self._out_vars[name][t][0].name),
+                                            self.slot(name, self._out_vars[name][t][-1].name) + 1) \
+                    if self._out_vars[name][t] else slice(0, 0)
+        self._connect()
+        by_name = {s.name: s for s in self.slaves}
+        for comp_name, var_name, value in start_values:
+            var = variables(self.system, comp_name)[var_name]
+            s = by_name[comp_name]
+            setter = {"Real": s.fmu.setReal, "Integer": s.fmu.setInteger, "Boolean": s.fmu.setBoolean,
+                      "String": s.fmu.setString}[var.type]
+            s.call(f"fmi2Set{var.type}({var_name})", start_time, setter, [var.valueReference], [value])
+        for s in self.slaves:
+            s.prepare()
+
+    def _connect(self) -> None:
+        """Pre-resolve every connection into (source slot, factor, offset) arrays per target slave and type."""
+        per: dict[str, dict[str, list[tuple[int, int, float, float]]]] = {s.name: {t: [] for t in _TYPES}
+                                                                         for s in self.slaves}
+        for conn in self.system.connections:
+            var = variables(self.system, conn.end_element)[conn.end_connector]
+            a, b = connection_map(self.system, conn) if var.type == "Real" else (1.0, 0.0)
+            per[conn.end_element][var.type].append(
+                (var.valueReference, self.slot(conn.start_element, conn.start_connector), a, b))
+        for s in self.slaves:
+            for t in _TYPES:
+                items = per[s.name][t]
+                s.inputs[t] = _Port(t, [i[0] for i in items])
+                s.in_src[t] = np.array([i[1] for i in items], dtype=np.intp)
+                s.in_factor[t] = np.array([i[2] for i in items], dtype=np.float64)
+                s.in_offset[t] = np.array([i[3] for i in items], dtype=np.float64)
+
+    def initialize(self, start_time: float) -> None:
+        """Initialization mode with one exchange pass (outputs -> inputs, in master order), then exit."""
+        t = start_time
+        for s in self.slaves:
+            s.call("fmi2EnterInitializationMode", t, s.fmu.enterInitializationMode)
+        for s in self.slaves:
+            s.get_outputs(self.values, t)
+        for s in self.slaves:
+            s.set_inputs(self.values, t)
+            s.get_outputs(self.values, t)
+        for s in self.slaves:
+            s.call("fmi2ExitInitializationMode", t, s.fmu.exitInitializationMode)
+        for s in self.slaves:
+            s.get_outputs(self.values, t)
+
+    @property
+    def fmu_time(self) -> float:
+        return sum(s.fmu_time for s in self.slaves)
+
+    def messages_of(self, component: str, last: int = 5) -> list[str]:
+        """The last log messages of one instance."""
+        return [str(m) for m in self.log if m.instance == component][-last:]
+
+    # -- teardown --------------------------------------------------------------------------------
+    def close(self, terminate: bool = True) -> None:
+        """Terminate (when the run did not fail) and free every instance, then remove the extracted FMUs."""
+        for s in reversed(self.slaves):
+            if not s.instantiated:
+                continue
+            if terminate:
+                try:
+                    s.fmu.terminate()
+                except Exception:
+                    pass
+            try:
+                s.fmu.freeInstance()
+            except Exception:
+                pass
+            s.instantiated = False
+        for d in self._dirs:
+            shutil.rmtree(d, ignore_errors=True)
+        self._dirs.clear()
+
+    def __enter__(self) -> "Execution":
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()

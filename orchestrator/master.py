@@ -1,0 +1,55 @@
+"""Fixed-step master algorithms advancing an :class:`~orchestrator.execution.Execution` by one macro step.
+
+* ``jacobi``: every slave gets its inputs from the outputs at ``t``, then all step, then all outputs
+  are read: a connection delays a signal by one macro step.
+* ``gauss-seidel``: slaves step one after the other in the master order (the SSD element order, or
+  the ``order`` attribute of the master annotation); each slave's inputs are set just before it
+  steps, so a downstream slave sees the new (``t + h``) outputs of the slaves stepped before it.
+"""
+from __future__ import annotations
+
+from typing import Callable
+
+import numpy as np
+
+from .execution import Slave
+
+StepFunction = Callable[[list[Slave], np.ndarray, float, float], None]
+
+
+def jacobi_step(slaves: list[Slave], values: np.ndarray, t: float, h: float) -> None:
+    """All slaves step from the same exchanged values (outputs at ``t``)."""
+    for s in slaves:
+        s.set_inputs(values, t)
+    for s in slaves:
+        s.do_step(t, h)
+    for s in slaves:
+        s.get_outputs(values, t + h)
+
+
+def gauss_seidel_step(slaves: list[Slave], values: np.ndarray, t: float, h: float) -> None:
+    """Slaves step in order; each one's inputs include the new outputs of the slaves before it."""
+    for s in slaves:
+        s.set_inputs(values, t)
+        s.do_step(t, h)
+        s.get_outputs(values, t + h)
+
+
+ALGORITHMS: dict[str, StepFunction] = {"jacobi": jacobi_step, "gauss-seidel": gauss_seidel_step}
+
+
+def master_order(component_names: list[str], order: list[str] | None) -> list[str]:
+    """Components named in ``order`` first (in that order), then the others in document order."""
+    first = [n for n in (order or []) if n in component_names]
+    return first + [n for n in component_names if n not in first]
+
+
+def step_times(start: float, stop: float, h: float) -> list[tuple[float, float]]:
+    """``(t, h)`` of every macro step: ``t_i = start + i*h`` (no accumulated rounding); the last step is
+    shortened to end exactly at ``stop`` when ``stop - start`` is not a multiple of ``h``."""
+    span = stop - start
+    n = int(np.floor(span / h + 1e-9))
+    steps = [(start + i * h, h) for i in range(n)]
+    if start + n * h < stop - 1e-9 * h:
+        steps.append((start + n * h, stop - (start + n * h)))
+    return steps

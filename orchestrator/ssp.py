@@ -1,0 +1,452 @@
+"""Loading SSP 1.0 systems: safe unzip, safe XML parsing, schema validation, SSD/SSV reading.
+
+Everything read ends up in plain dataclasses (:class:`System`, :class:`Component`, ...).  Structural
+problems (unreadable archive, malformed XML, DOCTYPE, schema violations) raise
+:class:`~orchestrator.errors.SspError` right away; problems with the *meaning* of a structurally valid
+document are collected in ``System.problems`` and checked by :mod:`orchestrator.validation`.
+"""
+from __future__ import annotations
+
+import os
+import shutil
+import stat
+import tempfile
+import weakref
+import zipfile
+from dataclasses import dataclass, field
+from functools import lru_cache
+from pathlib import Path, PurePosixPath
+from typing import Optional, Union
+
+from lxml import etree
+
+from .errors import SspError
+from .units import Unit, unit_from_attributes
+
+NS = {
+    "ssc": "http://ssp-standard.org/SSP1/SystemStructureCommon",
+    "ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription",
+    "ssv": "http://ssp-standard.org/SSP1/SystemStructureParameterValues",
+    "ssm": "http://ssp-standard.org/SSP1/SystemStructureParameterMapping",
+}
+
+#: annotation type of the master settings (``<Master algorithm=".." stepSize=".." order=".."/>``)
+MASTER_ANNOTATION = "org.boostsim.master"
+#: annotation type of the stop conditions (``<StopCondition component=".." variable=".." threshold=".."/>``)
+STOP_ANNOTATION = "org.boostsim.stop"
+
+ALGORITHMS = ("jacobi", "gauss-seidel")
+TYPES = ("Real", "Integer", "Boolean", "String", "Enumeration", "Binary")
+
+PathLike = Union[str, os.PathLike]
+
+
+# -- data model ------------------------------------------------------------------------------------
+@dataclass
+class Connector:
+    """An ``ssd:Connector`` of a component; ``type``/``unit`` are None when the SSD leaves them out."""
+
+    name: str
+    kind: str
+    type: Optional[str] = None
+    unit: Optional[str] = None
+
+
+@dataclass
+class ParameterValue:
+    """One ``ssv:Parameter``: the value is kept as the text of the document."""
+
+    name: str
+    type: str
+    value: Optional[str]
+    unit: Optional[str] = None
+
+
+@dataclass
+class ParameterBinding:
+    """An ``ssd:ParameterBinding`` of the system or of one component, with its values resolved."""
+
+    file: str  # file the values come from (for messages): the .ssv or the .ssd for inline sets
+    prefix: str
+    values: list[ParameterValue] = field(default_factory=list)
+    units: dict[str, Unit] = field(default_factory=dict)  # ssv:Units of an external .ssv
+
+
+@dataclass
+class Component:
+    """An ``ssd:Component`` (an FMU for co-simulation)."""
+
+    name: str
+    source: str
+    fmu_path: Path
+    connectors: dict[str, Connector] = field(default_factory=dict)
+    bindings: list[ParameterBinding] = field(default_factory=list)
+
+
+@dataclass
+class Connection:
+    """An ``ssd:Connection`` with its optional ``ssc:LinearTransformation`` (target = factor*source + offset)."""
+
+    start_element: Optional[str]
+    start_connector: str
+    end_element: Optional[str]
+    end_connector: str
+    factor: float = 1.0
+    offset: float = 0.0
+    suppress_unit_conversion: bool = False
+
+    def label(self) -> str:
+        return f"Connection {self.start_element}.{self.start_connector} -> {self.end_element}.{self.end_connector}"
+
+
+@dataclass
+class StopCondition:
+    """Stop when ``component.variable`` is true (Boolean) or greater than ``threshold`` (Real/Integer)."""
+
+    component: str
+    variable: str
+    threshold: Optional[float] = None
+
+
+@dataclass
+class System:
+    """A loaded SSP system: the top-level ``ssd:System`` of one ``.ssd`` plus the experiment settings."""
+
+    name: str
+    ssd_path: Path
+    ssd_file: str  # name used in messages
+    units: dict[str, Unit] = field(default_factory=dict)
+    components: dict[str, Component] = field(default_factory=dict)  # in document order
+    connections: list[Connection] = field(default_factory=list)
+    bindings: list[ParameterBinding] = field(default_factory=list)  # system-level bindings
+    start_time: float = 0.0
+    stop_time: Optional[float] = None
+    step_size: Optional[float] = None
+    algorithm: Optional[str] = None
+    order: Optional[list[str]] = None
+    stop_conditions: list[StopCondition] = field(default_factory=list)
+    problems: list[str] = field(default_factory=list)
+    model_descriptions: dict = field(default_factory=dict)  # component name -> fmpy ModelDescription
+    var_index: dict = field(default_factory=dict, repr=False)  # component name -> {variable name: variable}
+    _tmpdir: Optional[str] = field(default=None, repr=False)
+
+    def close(self) -> None:
+        """Remove the folder an ``.ssp`` archive was extracted to (also done at garbage collection)."""
+        if self._tmpdir is not None:
+            shutil.rmtree(self._tmpdir, ignore_errors=True)
+            self._tmpdir = None
+
+    def __enter__(self) -> "System":
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+# -- safe archives and XML -------------------------------------------------------------------------
+def check_zip_entries(zf: zipfile.ZipFile, label: str) -> list[str]:
+    """Problems with archive entries that could escape the extraction folder (absolute, ``..``, links)."""
+    problems = []
+    for info in zf.infolist():
+        name = info.filename
+        parts = PurePosixPath(name.replace("\\", "/")).parts
+        mode = info.external_attr >> 16
+        if name.startswith(("/", "\\")) or (len(name) > 1 and name[1] == ":"):
+            problems.append(f"{label}: entry '{name}': absolute path not allowed")
+        elif ".." in parts:
+            problems.append(f"{label}: entry '{name}': path escapes the extraction folder ('..')")
+        elif stat.S_ISLNK(mode):
+            problems.append(f"{label}: entry '{name}': symbolic links are not allowed")
+    return problems
+
+
+def safe_extract(archive: PathLike, target: PathLike, label: Optional[str] = None) -> Path:
+    """Extract a zip archive into ``target`` after checking every entry (raises :class:`SspError`)."""
+    label = label or Path(archive).name
+    target = Path(target).resolve()
+    try:
+        with zipfile.ZipFile(archive) as zf:
+            problems = check_zip_entries(zf, label)
+            if not problems:
+                for info in zf.infolist():
+                    dest = (target / info.filename).resolve()
+                    if dest != target and target not in dest.parents:
+                        problems.append(f"{label}: entry '{info.filename}': path escapes the extraction folder")
+            if problems:
+                raise SspError(problems, f"unsafe archive {label}")
+            zf.extractall(target)
+    except zipfile.BadZipFile as e:
+        raise SspError([f"{label}: not a valid zip archive: {e}"], f"cannot read {label}") from None
+    return target
+
+
+def parse_xml(path: PathLike, label: Optional[str] = None) -> etree._ElementTree:
+    """Parse an XML file without entity expansion or network access; reject any DOCTYPE."""
+    label = label or Path(path).name
+    parser = etree.XMLParser(resolve_entities=False, no_network=True, load_dtd=False, dtd_validation=False,
+                             huge_tree=False, remove_blank_text=False)
+    try:
+        with open(path, "rb") as f:
+            data = f.read()
+    except OSError as e:
+        raise SspError([f"{label}: cannot read file: {e.strerror}"], f"cannot read {label}") from None
+    try:
+        tree = etree.ElementTree(etree.fromstring(data, parser))
+    except etree.XMLSyntaxError as e:
+        raise SspError([f"{label}: malformed XML: {e}"], f"cannot parse {label}") from None
+    if tree.docinfo.doctype or tree.docinfo.internalDTD is not None or tree.docinfo.externalDTD is not None \
+            or b"<!DOCTYPE" in data or b"<!ENTITY" in data:
+        raise SspError([f"{label}: DOCTYPE/entity declarations are not allowed (possible external entity)"],
+                       f"unsafe XML in {label}")
+    return tree
+
+
+@lru_cache(maxsize=None)
+def _schema(name: str) -> etree.XMLSchema:
+    import fmpy.ssp
+
+    return etree.XMLSchema(file=os.path.join(os.path.dirname(fmpy.ssp.__file__), "schema", name))
+
+
+def schema_problems(tree: etree._ElementTree, schema_file: str, label: str) -> list[str]:
+    """Problems found by validating ``tree`` against one of the SSP 1.0 schemas fmpy ships."""
+    schema = _schema(schema_file)
+    if schema.validate(tree):
+        return []
+    return [f"{label}: line {e.line}: schema: {e.message}" for e in schema.error_log]
+
+
+# -- reading ---------------------------------------------------------------------------------------
+def _annotations(root: etree._Element, type_: str) -> list[etree._Element]:
+    """Children of every ``ssc:Annotation`` of ``type_`` in the root, DefaultExperiment and System annotations."""
+    found = []
+    for path in ("ssd:Annotations/ssc:Annotation", "ssd:DefaultExperiment/ssd:Annotations/ssc:Annotation",
+                 "ssd:System/ssd:Annotations/ssc:Annotation"):
+        for a in root.findall(path, NS):
+            if a.get("type") == type_:
+                found.extend(c for c in a if isinstance(c.tag, str))
+    return found
+
+
+def _local(el: etree._Element) -> str:
+    return etree.QName(el).localname
+
+
+def _float(text: Optional[str], what: str, problems: list[str], positive: bool = False) -> Optional[float]:
+    if text is None:
+        return None
+    try:
+        value = float(text)
+    except ValueError:
+        problems.append(f"{what}: '{text}' is not a number")
+        return None
+    if value != value or value in (float("inf"), float("-inf")) or (positive and value <= 0):
+        problems.append(f"{what}: '{text}' must be a {'positive ' if positive else ''}finite number")
+        return None
+    return value
+
+
+def _read_units(parent: Optional[etree._Element], units_path: str) -> dict[str, Unit]:
+    units = {}
+    if parent is None:
+        return units
+    for u in parent.findall(units_path, NS):
+        base = u.find("ssc:BaseUnit", NS)
+        units[u.get("name")] = unit_from_attributes(u.get("name"), None if base is None else dict(base.attrib))
+    return units
+
+
+def _read_parameter_set(ps: etree._Element) -> list[ParameterValue]:
+    values = []
+    for p in ps.findall("ssv:Parameters/ssv:Parameter", NS):
+        for typed in p:
+            if isinstance(typed.tag, str) and _local(typed) in TYPES:
+                values.append(ParameterValue(p.get("name"), _local(typed), typed.get("value"), typed.get("unit")))
+                break
+    return values
+
+
+def _resolve_resource(base_dir: Path, source: str, label: str, what: str, inside: Optional[Path],
+                      problems: list[str]) -> Optional[Path]:
+    """Path of a file referenced by ``source`` (relative to the .ssd); inside an .ssp it must stay inside."""
+    if source.startswith("file:"):
+        source = source[5:].lstrip("/") if source.startswith("file:/") and inside is not None else source[5:]
+    path = (base_dir / source)
+    if inside is not None:
+        resolved = path.resolve()
+        if resolved != inside and inside not in resolved.parents:
+            problems.append(f"{label}: {what}: source '{source}' points outside the archive")
+            return None
+    return path
+
+
+def _read_binding(b: etree._Element, base_dir: Path, label: str, where: str, inside: Optional[Path],
+                  problems: list[str]) -> Optional[ParameterBinding]:
+    prefix = b.get("prefix", "")
+    source = b.get("source")
+    if b.get("sourceBase", "SSD") != "SSD":
+        problems.append(f"{label}: {where}/ParameterBinding: sourceBase='{b.get('sourceBase')}' is not supported (use 'SSD')")
+        return None
+    if b.findall("ssd:ParameterMapping", NS):
+        problems.append(f"{label}: {where}/ParameterBinding: ParameterMapping is not supported")
+    if source is not None:
+        path = _resolve_resource(base_dir, source, label, f"{where}/ParameterBinding", inside, problems)
+        if path is None:
+            return None
+        if not path.is_file():
+            problems.append(f"{label}: {where}/ParameterBinding: parameter file '{source}' not found")
+            return None
+        try:
+            tree = parse_xml(path, label=source)
+        except SspError as e:
+            problems.extend(e.problems)
+            return None
+        schema = schema_problems(tree, "SystemStructureParameterValues.xsd", source)
+        if schema:
+            problems.extend(schema)
+            return None
+        root = tree.getroot()
+        return ParameterBinding(source, prefix, _read_parameter_set(root), _read_units(root, "ssv:Units/ssc:Unit"))
+    binding = ParameterBinding(label, prefix)
+    for ps in b.findall("ssd:ParameterValues/ssv:ParameterSet", NS):
+        binding.values.extend(_read_parameter_set(ps))
+        binding.units.update(_read_units(ps, "ssv:Units/ssc:Unit"))
+    return binding
+
+
+def read_ssd(ssd_path: PathLike, label: Optional[str] = None, inside: Optional[Path] = None) -> System:
+    """Read one ``.ssd`` file (``inside``: extraction folder of an .ssp that sources must not leave)."""
+    ssd_path = Path(ssd_path)
+    label = label or ssd_path.name
+    tree = parse_xml(ssd_path, label)
+    schema = schema_problems(tree, "SystemStructureDescription.xsd", label)
+    if schema:
+        raise SspError(schema, f"{label} does not conform to the SSP 1.0 schema")
+    root = tree.getroot()
+    base_dir = ssd_path.parent
+    problems: list[str] = []
+    system_el = root.find("ssd:System", NS)
+    system = System(name=system_el.get("name"), ssd_path=ssd_path, ssd_file=label, problems=problems)
+    system.units = _read_units(root, "ssd:Units/ssc:Unit")
+
+    # experiment: DefaultExperiment + master annotation
+    exp = root.find("ssd:DefaultExperiment", NS)
+    if exp is not None:
+        system.start_time = _float(exp.get("startTime"), f"{label}: DefaultExperiment/startTime", problems) or 0.0
+        system.stop_time = _float(exp.get("stopTime"), f"{label}: DefaultExperiment/stopTime", problems)
+    for el in _annotations(root, MASTER_ANNOTATION):
+        where = f"{label}: Annotation {MASTER_ANNOTATION}/{_local(el)}"
+        if _local(el) != "Master":
+            problems.append(f"{where}: unknown element (expected Master)")
+            continue
+        algorithm = el.get("algorithm")
+        if algorithm is not None:
+            if algorithm not in ALGORITHMS:
+                problems.append(f"{where}/algorithm: '{algorithm}' is not one of {', '.join(ALGORITHMS)}")
+            else:
+                system.algorithm = algorithm
+        system.step_size = _float(el.get("stepSize"), f"{where}/stepSize", problems, positive=True) or system.step_size
+        if el.get("order") is not None:
+            system.order = el.get("order").replace(",", " ").split()
+    for el in _annotations(root, STOP_ANNOTATION):
+        items = [el] if _local(el) == "StopCondition" else list(el) if _local(el) == "StopConditions" else None
+        if items is None:
+            problems.append(f"{label}: Annotation {STOP_ANNOTATION}/{_local(el)}: unknown element "
+                            f"(expected StopCondition or StopConditions)")
+            continue
+        for sc in items:
+            if not isinstance(sc.tag, str):
+                continue
+            where = f"{label}: Annotation {STOP_ANNOTATION}/StopCondition"
+            if _local(sc) != "StopCondition" or not sc.get("component") or not sc.get("variable"):
+                problems.append(f"{where}: needs the attributes component and variable")
+                continue
+            threshold = _float(sc.get("threshold"), f"{where}/threshold", problems)
+            system.stop_conditions.append(StopCondition(sc.get("component"), sc.get("variable"), threshold))
+
+    # system-level connectors, bindings, elements, connections
+    if system_el.find("ssd:Connectors", NS) is not None:
+        problems.append(f"{label}: System {system.name}/Connectors: system connectors are not supported")
+    for b in system_el.findall("ssd:ParameterBindings/ssd:ParameterBinding", NS):
+        binding = _read_binding(b, base_dir, label, f"System {system.name}", inside, problems)
+        if binding is not None:
+            system.bindings.append(binding)
+    elements = system_el.find("ssd:Elements", NS)
+    for el in ([] if elements is None else elements):
+        if not isinstance(el.tag, str):
+            continue
+        kind = _local(el)
+        name = el.get("name")
+        if kind != "Component":
+            problems.append(f"{label}: {kind} {name}: nested systems and signal dictionaries are not supported")
+            continue
+        type_ = el.get("type", "application/x-fmu-sharedlibrary")
+        if type_ != "application/x-fmu-sharedlibrary":
+            problems.append(f"{label}: Component {name}/type: '{type_}' is not supported (only FMUs)")
+            continue
+        if name in system.components:
+            problems.append(f"{label}: Component {name}: duplicate component name")
+            continue
+        if el.get("implementation", "any") not in ("any", "CoSimulation"):
+            problems.append(f"{label}: Component {name}/implementation: only CoSimulation is supported")
+        source = el.get("source")
+        fmu_path = _resolve_resource(base_dir, source, label, f"Component {name}", inside, problems)
+        comp = Component(name, source, fmu_path if fmu_path is not None else base_dir / "<invalid>")
+        for c in el.findall("ssd:Connectors/ssd:Connector", NS):
+            typed = next((t for t in c if isinstance(t.tag, str) and _local(t) in TYPES), None)
+            conn = Connector(c.get("name"), c.get("kind"), None if typed is None else _local(typed),
+                             None if typed is None else typed.get("unit"))
+            if conn.name in comp.connectors:
+                problems.append(f"{label}: Component {name}/Connector {conn.name}: duplicate connector name")
+            comp.connectors[conn.name] = conn
+        for b in el.findall("ssd:ParameterBindings/ssd:ParameterBinding", NS):
+            binding = _read_binding(b, base_dir, label, f"Component {name}", inside, problems)
+            if binding is not None:
+                comp.bindings.append(binding)
+        system.components[name] = comp
+    for c in system_el.findall("ssd:Connections/ssd:Connection", NS):
+        conn = Connection(c.get("startElement"), c.get("startConnector"), c.get("endElement"), c.get("endConnector"),
+                          suppress_unit_conversion=c.get("suppressUnitConversion", "false") in ("true", "1"))
+        for t in c:
+            if not isinstance(t.tag, str):
+                continue
+            if _local(t) == "LinearTransformation":
+                factor = _float(t.get("factor"), f"{label}: {conn.label()}/LinearTransformation/factor", problems)
+                offset = _float(t.get("offset"), f"{label}: {conn.label()}/LinearTransformation/offset", problems)
+                conn.factor = 1.0 if factor is None else factor
+                conn.offset = 0.0 if offset is None else offset
+            elif _local(t) in ("BooleanMappingTransformation", "IntegerMappingTransformation",
+                               "EnumerationMappingTransformation"):
+                problems.append(f"{label}: {conn.label()}: {_local(t)} is not supported")
+        system.connections.append(conn)
+    return system
+
+
+def open_system(path: PathLike) -> System:
+    """Read an ``.ssp`` archive (extracted to a temporary folder) or an ``.ssd`` file."""
+    path = Path(path)
+    if not path.exists():
+        raise SspError([f"{path}: file not found"], f"cannot open {path.name}")
+    if path.is_dir():
+        candidates = sorted(path.glob("*.ssd"))
+        if len(candidates) != 1:
+            raise SspError([f"{path}: expected exactly one .ssd file in the folder, found {len(candidates)}"],
+                           f"cannot open {path.name}")
+        path = candidates[0]
+    if path.suffix.lower() == ".ssp":
+        tmpdir = tempfile.mkdtemp(prefix="orchestrator-ssp-")
+        try:
+            inside = safe_extract(path, tmpdir, path.name)
+            ssd = inside / "SystemStructure.ssd"
+            if not ssd.is_file():
+                raise SspError([f"{path.name}: SystemStructure.ssd missing from the archive"], f"cannot open {path.name}")
+            system = read_ssd(ssd, "SystemStructure.ssd", inside=inside)
+        except BaseException:
+            shutil.rmtree(tmpdir, ignore_errors=True)
+            raise
+        system._tmpdir = tmpdir
+        weakref.finalize(system, shutil.rmtree, tmpdir, True)
+        return system
+    if path.suffix.lower() != ".ssd":
+        raise SspError([f"{path.name}: expected an .ssp archive or an .ssd file"], f"cannot open {path.name}")
+    return read_ssd(path)
