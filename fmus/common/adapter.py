@@ -4,9 +4,17 @@ A model adapter subclasses :class:`FmuAdapter`, declares each variable once with
 :meth:`FmuAdapter.declare` (name, causality, SI unit, display unit, description) and maps
 values onto a plain-Python model. ``to_xml`` adds what pythonfmu leaves out of the
 modelDescription: unit definitions, unit/displayUnit attributes and a complete ModelStructure.
+
+Error handling inside an FMU built by :mod:`boostsim.build`: an exception raised by a setter,
+getter or one of the FMI hooks (``setup_experiment``, ``enter/exit_initialization_mode``,
+``do_step``, ``terminate``) is caught here, logged with status fmi2Error (the message reaches the
+host's logger), and reported to the FMU's FMI shim, which makes the FMI call return ``fmi2Error``.
+Without the shim (plain Python use, unit tests) the exception propagates unchanged. Non-finite
+values set on any Real input/parameter are rejected, naming the variable.
 """
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 from typing import Any, Callable, Optional
@@ -15,7 +23,14 @@ from xml.etree.ElementTree import Element, SubElement
 from pythonfmu import Boolean, Fmi2Causality, Fmi2Slave, Fmi2Variability, Integer, Real
 from pythonfmu.enums import Fmi2Initial, Fmi2Status
 
+from . import embedded
 from .units import UNITS
+
+FMI2_ERROR = 3
+
+#: FMI hooks a subclass may override; they are wrapped by :func:`_guard` automatically.
+_GUARDED_HOOKS = ("setup_experiment", "enter_initialization_mode", "exit_initialization_mode",
+                  "do_step", "terminate")
 
 _TYPES = {"Real": Real, "Integer": Integer, "Boolean": Boolean}
 
@@ -30,6 +45,32 @@ class VariableSpec:
     maximum: Optional[float]
 
 
+class FmuInputError(ValueError):
+    """A value set by the host was rejected (already logged)."""
+
+    fmi_logged = True
+
+
+def _guard(hook: str, function: Callable[..., Any], fallback: Callable[[tuple], Any]) -> Callable[..., Any]:
+    """Wrap an FMI entry point: exceptions become an fmi2Error log message + fmi2Error status."""
+
+    @functools.wraps(function)
+    def wrapper(self: "FmuAdapter", *args: Any) -> Any:
+        try:
+            return function(self, *args)
+        except Exception as exc:  # noqa: BLE001 - every error must reach the host
+            channel = getattr(self, "_status_channel", None)
+            if channel is None:  # plain Python use / no boostsim shim: behave as before
+                raise
+            if not getattr(exc, "fmi_logged", False):
+                self.log_error(f"{hook}: {type(exc).__name__}: {exc}")
+            channel(FMI2_ERROR)
+            return fallback(args)
+
+    wrapper._fmi_guarded = True  # type: ignore[attr-defined]
+    return wrapper
+
+
 class FmuAdapter(Fmi2Slave):
     """Base class of the project's Python FMUs."""
 
@@ -37,6 +78,32 @@ class FmuAdapter(Fmi2Slave):
         super().__init__(**kwargs)
         self._specs: dict[str, VariableSpec] = {}
         self.error_count = 0
+        self._status_channel = embedded.status_channel(self.resources)
+
+    def __init_subclass__(cls, **kwargs: Any) -> None:
+        super().__init_subclass__(**kwargs)
+        for hook in _GUARDED_HOOKS:
+            function = cls.__dict__.get(hook)
+            if function is not None and not getattr(function, "_fmi_guarded", False):
+                fallback = (lambda args: True) if hook == "do_step" else (lambda args: None)
+                setattr(cls, hook, _guard(hook, function, fallback))
+
+    # -- guarded value access -------------------------------------------------------------
+    def _set_real(self, vrs: list[int], values: list[float]) -> None:
+        for vr, value in zip(vrs, values):
+            var = self.vars[vr]
+            if isinstance(var, Real) and var.causality in (Fmi2Causality.input, Fmi2Causality.parameter):
+                self.check_finite(var.name, value)
+        super().set_real(vrs, values)
+
+    set_real = _guard("fmi2SetReal", _set_real, lambda args: None)
+    set_integer = _guard("fmi2SetInteger", Fmi2Slave.set_integer, lambda args: None)
+    set_boolean = _guard("fmi2SetBoolean", Fmi2Slave.set_boolean, lambda args: None)
+    set_string = _guard("fmi2SetString", Fmi2Slave.set_string, lambda args: None)
+    get_real = _guard("fmi2GetReal", Fmi2Slave.get_real, lambda args: [math.nan] * len(args[0]))
+    get_integer = _guard("fmi2GetInteger", Fmi2Slave.get_integer, lambda args: [0] * len(args[0]))
+    get_boolean = _guard("fmi2GetBoolean", Fmi2Slave.get_boolean, lambda args: [False] * len(args[0]))
+    get_string = _guard("fmi2GetString", Fmi2Slave.get_string, lambda args: [""] * len(args[0]))
 
     # -- declaration -------------------------------------------------------------------
     def declare(
@@ -88,7 +155,7 @@ class FmuAdapter(Fmi2Slave):
         value = float(value)
         if not math.isfinite(value):
             self.log_error(f"{name} = {value!r} is not a finite number")
-            raise ValueError(f"{name} = {value!r} is not a finite number")
+            raise FmuInputError(f"{name} = {value!r} is not a finite number")
         return value
 
     # -- modelDescription -----------------------------------------------------------------
@@ -122,7 +189,12 @@ class FmuAdapter(Fmi2Slave):
 
     @staticmethod
     def _rebuild_model_structure(root: Element) -> None:
-        """Outputs and InitialUnknowns as FMI 2.0 section 2.2.8 requires (pythonfmu omits the latter)."""
+        """Outputs and InitialUnknowns as FMI 2.0 section 2.2.8 requires (pythonfmu omits the latter).
+
+        InitialUnknowns are the outputs whose ``initial`` is approx/calculated (default for a
+        non-constant output is calculated; initial="exact" outputs are known) and all
+        calculatedParameters. Dependencies are not declared (= may depend on all knowns).
+        """
         structure = root.find("ModelStructure")
         for child in list(structure):
             structure.remove(child)
@@ -131,7 +203,9 @@ class FmuAdapter(Fmi2Slave):
             causality = sv.get("causality")
             if causality == "output":
                 outputs.append(index)
-                initial_unknowns.append(index)
+                default = "exact" if sv.get("variability") == "constant" else "calculated"
+                if sv.get("initial", default) in ("approx", "calculated"):
+                    initial_unknowns.append(index)
             elif causality == "calculatedParameter":
                 initial_unknowns.append(index)
         if outputs:
