@@ -29,6 +29,9 @@ _CTYPES = {"Real": ctypes.c_double, "Integer": ctypes.c_int, "Boolean": ctypes.c
 _NP = {"Real": np.float64, "Integer": np.int32, "Boolean": np.int32}
 _TYPES = ("Real", "Integer", "Boolean")
 STATUS_LABELS = ["OK", "WARNING", "DISCARD", "ERROR", "FATAL", "PENDING"]
+#: log categories enabled when an FMU declares them (FMI 2.0 standard categories for non-OK statuses)
+LOG_CATEGORIES = ("logStatusWarning", "logStatusDiscard", "logStatusError", "logStatusFatal", "logStatusPending")
+MAX_LOG_MESSAGES = 10_000
 
 
 class FmuCallError(Exception):
@@ -193,7 +196,8 @@ class Execution:
 
         def logger(env: Any, instance: bytes, status: int, category: bytes, message: bytes) -> None:
             dec = lambda b: b.decode("utf-8", "replace") if b else ""  # noqa: E731
-            log.append(LogMessage(dec(instance), int(status), dec(category), dec(message)))
+            if len(log) < MAX_LOG_MESSAGES:
+                log.append(LogMessage(dec(instance), int(status), dec(category), dec(message)))
 
         cb = fmi2CallbackFunctions()
         cb.logger = fmi2CallbackLoggerTYPE(logger)
@@ -227,8 +231,12 @@ class Execution:
                             modelIdentifier=md.coSimulation.modelIdentifier, instanceName=name)
             slave = Slave(name, fmu)
             self.slaves.append(slave)
-            slave.call("fmi2Instantiate", start_time, fmu.instantiate, False, self._logger(), False)
+            slave.call("fmi2Instantiate", start_time, fmu.instantiate, False, self._logger(), True)
             slave.instantiated = True
+            categories = [c.name for c in md.logCategories]
+            wanted = [c for c in categories if c in LOG_CATEGORIES]
+            if wanted:  # warnings and errors only (pythonfmu drops everything when logging is off)
+                slave.call("fmi2SetDebugLogging", start_time, fmu.setDebugLogging, True, wanted)
             slave.call("fmi2SetupExperiment", start_time, fmu.setupExperiment, None, start_time, stop_time)
             for t in _TYPES:
                 slave.outputs[t] = _Port(t, [v.valueReference for v in self._out_vars[name][t]])

@@ -10,30 +10,28 @@ from .validation import SETTABLE_CAUSALITIES, binding_assignments, fmu_name, par
 Overrides = Union[Mapping[str, Any], Iterable[str], None]
 
 
-def _items(overrides: Overrides) -> list[tuple[str, Any]]:
+def _items(overrides: Overrides, problems: list[str]) -> list[tuple[str, Any]]:
     if overrides is None:
         return []
     if isinstance(overrides, Mapping):
-        return list(overrides.items())
+        return [(str(k), v) for k, v in overrides.items()]
     if isinstance(overrides, str):
         overrides = [overrides]
     items: list[tuple[str, Any]] = []
-    problems = []
     for text in overrides:
         name, sep, value = str(text).partition("=")
         if not sep or not name.strip():
             problems.append(f"override '{text}': expected COMPONENT.VARIABLE=VALUE")
             continue
         items.append((name.strip(), value.strip()))
-    if problems:
-        raise OrchestratorError("invalid overrides:\n" + "\n".join(f"  - {p}" for p in problems))
     return items
 
 
 def resolve_overrides(system: System, overrides: Overrides) -> list[tuple[str, str, Any]]:
     """Validate user overrides into ``(component, variable, value)``; all problems in one OrchestratorError."""
-    out, problems = [], []
-    for name, raw in _items(overrides):
+    out: list[tuple[str, str, Any]] = []
+    problems: list[str] = []
+    for name, raw in _items(overrides, problems):
         comp, var_name = split_name(system, name)
         if comp is None:
             problems.append(f"override '{name}': unknown component (known: {', '.join(system.components)})")

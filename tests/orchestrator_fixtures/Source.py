@@ -35,8 +35,14 @@ class Source(UnitSlave):
         self.y = self.y0 + self.slope * t
         self.stop = t >= self.t_stop
 
+    def setup_experiment(self, start_time, stop_time=None, tolerance=None):
+        self.start_time = start_time
+
+    def enter_initialization_mode(self):
+        self._update(getattr(self, "start_time", 0.0))  # outputs from the parameters during initialization
+
     def exit_initialization_mode(self):
-        self._update(0.0)
+        self._update(getattr(self, "start_time", 0.0))
 
     def do_step(self, current_time, step_size):
         t = current_time + step_size

@@ -1,0 +1,276 @@
+"""Tests of the generic co-simulation engine with two tiny pythonfmu FMUs (Source: ramp in m, Gain: ft)."""
+from __future__ import annotations
+
+import shutil
+import zipfile
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import orchestrator
+from orchestrator import OrchestratorError, SspError
+from orchestrator.cli import main as cli_main
+
+FIXTURES = Path(__file__).parent / "orchestrator_fixtures"
+TEMPLATE = (FIXTURES / "ramp.ssd").read_text()
+FT = 0.3048
+SLOPE = 3.048  # m/s from source.ssv -> u = 10*t ft
+K = 2.0  # inline parameter set of Gain
+
+
+@pytest.fixture(scope="session")
+def fmus(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """Build Source.fmu and Gain.fmu once per session."""
+    from pythonfmu import FmuBuilder
+
+    out = tmp_path_factory.mktemp("fmus")
+    for name in ("Source", "Gain"):
+        FmuBuilder.build_FMU(FIXTURES / f"{name}.py", dest=out, project_files=[FIXTURES / "unitslave.py"])
+    return out
+
+
+def make_ssd(directory: Path, fmus: Path, text: str = TEMPLATE, name: str = "ramp.ssd",
+             transform: str = "", stop: str = "", replace: dict[str, str] | None = None) -> Path:
+    """Write an SSD variant next to copies of the FMUs and source.ssv."""
+    directory.mkdir(parents=True, exist_ok=True)
+    for f in ("Source.fmu", "Gain.fmu"):
+        shutil.copy(fmus / f, directory / f)
+    shutil.copy(FIXTURES / "source.ssv", directory / "source.ssv")
+    text = text.replace("<!--TRANSFORM-->", transform).replace("<!--STOP-->", stop)
+    for old, new in (replace or {}).items():
+        assert old in text, old
+        text = text.replace(old, new)
+    path = directory / name
+    path.write_text(text)
+    return path
+
+
+@pytest.fixture
+def ssd(tmp_path: Path, fmus: Path) -> Path:
+    return make_ssd(tmp_path, fmus)
+
+
+def stop_annotation(*conditions: str) -> str:
+    inner = "".join(conditions)
+    return f'<ssc:Annotation type="org.boostsim.stop"><StopConditions>{inner}</StopConditions></ssc:Annotation>'
+
+
+def problems_of(path: Path) -> list[str]:
+    with pytest.raises(SspError) as info:
+        orchestrator.load(path)
+    assert info.value.problems == orchestrator.validate(path)
+    return info.value.problems
+
+
+# -- running -------------------------------------------------------------------------------------
+def test_valid_system_loads(ssd: Path) -> None:
+    assert orchestrator.validate(ssd) == []
+    with orchestrator.load(ssd) as system:
+        assert list(system.components) == ["Source", "Gain"]
+        assert system.step_size == 0.1 and system.stop_time == 1.0 and system.algorithm == "gauss-seidel"
+
+
+def test_gauss_seidel_sees_new_outputs_jacobi_delays_one_step(ssd: Path) -> None:
+    gs = orchestrator.run(ssd, algorithm="gauss-seidel", progress=False)
+    ja = orchestrator.run(ssd, algorithm="jacobi", progress=False)
+    assert gs.ok and ja.ok and gs.steps == ja.steps == 10
+    t = gs.time
+    np.testing.assert_allclose(t, np.linspace(0, 1, 11), rtol=0, atol=1e-15)
+    # unit conversion m -> ft: Source.y = 3.048 t m = 10 t ft; Gain.y = k*u
+    np.testing.assert_allclose(gs.signals["Source.y"], SLOPE * t)
+    np.testing.assert_allclose(gs.signals["Gain.y"], K * 10 * t, atol=1e-12)
+    np.testing.assert_allclose(ja.signals["Gain.y"], K * 10 * np.r_[0.0, t[:-1]], atol=1e-12)
+
+
+def test_linear_transformation_after_unit_conversion(tmp_path: Path, fmus: Path) -> None:
+    path = make_ssd(tmp_path, fmus, transform='<ssc:LinearTransformation factor="0.5" offset="1"/>')
+    r = orchestrator.run(path, progress=False)
+    assert r.ok
+    np.testing.assert_allclose(r.signals["Gain.y"], K * (0.5 * 10 * r.time + 1.0), atol=1e-12)
+    np.testing.assert_allclose(r.signals["Gain.u0"], 1.0)  # initial exchange before the first step
+
+
+def test_parameter_sets_and_overrides(ssd: Path) -> None:
+    r = orchestrator.run(ssd, overrides={"Gain.k": 3, "Source.y0": "0.3048"}, progress=False)
+    np.testing.assert_allclose(r.signals["Gain.y"], 3 * (1 + 10 * r.time), atol=1e-12)
+    r = orchestrator.run(ssd, overrides=["Source.slope=0.6096"], step=0.25, stop_time=0.5, progress=False)
+    assert r.steps == 2 and r.step_size == 0.25
+    np.testing.assert_allclose(r.signals["Gain.y"], K * 2 * r.time, atol=1e-12)
+
+
+def test_boolean_stop_condition(tmp_path: Path, fmus: Path) -> None:
+    path = make_ssd(tmp_path, fmus, stop=stop_annotation('<StopCondition component="Source" variable="stop"/>'))
+    r = orchestrator.run(path, overrides=["Source.t_stop=0.45"], progress=False)
+    assert r.ok and r.steps == 5
+    assert r.stop_reason.startswith("stop condition Source.stop at t=0.5")
+    assert r.time[-1] == pytest.approx(0.5) and r.signals["Source.stop"][-1]
+
+
+def test_real_threshold_stop_condition(tmp_path: Path, fmus: Path) -> None:
+    stop = stop_annotation('<StopCondition component="Source" variable="count" threshold="7"/>',
+                           '<StopCondition component="Source" variable="y" threshold="1.0"/>')
+    r = orchestrator.run(make_ssd(tmp_path, fmus, stop=stop), progress=False)
+    assert r.steps == 4 and "Source.y > 1" in r.stop_reason  # y = 1.2192 m at t = 0.4
+
+
+def test_csv_header_units_and_npz(ssd: Path, tmp_path: Path) -> None:
+    r = orchestrator.run(ssd, out_dir=tmp_path / "out", progress=False)
+    lines = r.output_path.read_text().splitlines()
+    assert lines[0] == "time [s],Source.y [m],Source.elapsed [s],Source.count,Source.stop,Gain.y [ft],Gain.u0"
+    assert len(lines) == 12
+    data = np.loadtxt(r.output_path, delimiter=",", skiprows=1)
+    np.testing.assert_array_equal(data[:, 5], r.signals["Gain.y"])  # %.17g round-trips exactly
+    n = orchestrator.run(ssd, out_dir=tmp_path / "npz", output_format="npz", progress=False)
+    with np.load(n.output_path) as z:
+        np.testing.assert_array_equal(z["Gain.y"], r.signals["Gain.y"])
+        assert list(z["__units__"]) == ["m", "s", "", "", "ft", ""]
+
+
+def test_runs_are_bit_identical(ssd: Path, tmp_path: Path) -> None:
+    a = orchestrator.run(ssd, out_dir=tmp_path / "a", algorithm="jacobi", progress=False)
+    b = orchestrator.run(ssd, out_dir=tmp_path / "b", algorithm="jacobi", progress=False)
+    assert a.output_path.read_bytes() == b.output_path.read_bytes()
+    for name in a.signals:
+        assert a.signals[name].tobytes() == b.signals[name].tobytes()
+
+
+def test_fmu_error_mid_run_keeps_partial_results(ssd: Path, tmp_path: Path) -> None:
+    r = orchestrator.run(ssd, overrides=["Source.fail_at=0.35"], out_dir=tmp_path, progress=False)
+    assert r.status.startswith("failed: Source.fmi2DoStep at t=0.30000000000000004") or \
+        r.status.startswith("failed: Source.fmi2DoStep at t=0.3"), r.status
+    assert "Source failure injected at t=0.4" in r.status
+    assert any("Source failure injected" in m for m in r.log)
+    assert r.stop_reason == "error" and r.steps == 3 and len(r.time) == 4
+    assert len(r.output_path.read_text().splitlines()) == 1 + 4
+
+
+def test_ssp_archive_runs(tmp_path: Path, fmus: Path) -> None:
+    text = TEMPLATE.replace('source="Source.fmu"', 'source="resources/Source.fmu"') \
+        .replace('source="Gain.fmu"', 'source="resources/Gain.fmu"').replace('source="source.ssv"',
+                                                                            'source="resources/source.ssv"')
+    ssp = tmp_path / "ramp.ssp"
+    with zipfile.ZipFile(ssp, "w") as zf:
+        zf.writestr("SystemStructure.ssd", text)
+        zf.write(fmus / "Source.fmu", "resources/Source.fmu")
+        zf.write(fmus / "Gain.fmu", "resources/Gain.fmu")
+        zf.write(FIXTURES / "source.ssv", "resources/source.ssv")
+    assert orchestrator.validate(ssp) == []
+    r = orchestrator.run(ssp, progress=False)
+    assert r.ok and r.steps == 10
+
+
+# -- bad inputs ----------------------------------------------------------------------------------
+def test_malformed_xml(tmp_path: Path, fmus: Path) -> None:
+    path = make_ssd(tmp_path, fmus, replace={"</ssd:Elements>": "</ssd:Element>"})
+    (problem,) = problems_of(path)
+    assert problem.startswith("ramp.ssd: malformed XML")
+
+
+def test_schema_violation(tmp_path: Path, fmus: Path) -> None:
+    path = make_ssd(tmp_path, fmus, replace={'kind="input"': 'kind="sideways"'})
+    problems = problems_of(path)
+    assert any(p.startswith("ramp.ssd: line ") and "sideways" in p for p in problems)
+
+
+def test_doctype_and_external_entity_rejected(tmp_path: Path, fmus: Path) -> None:
+    evil = '<?xml version="1.0"?>\n<!DOCTYPE x [<!ENTITY e SYSTEM "file:///etc/passwd">]>\n'
+    path = make_ssd(tmp_path, fmus, replace={'<?xml version="1.0" encoding="UTF-8"?>\n': evil})
+    (problem,) = problems_of(path)
+    assert "DOCTYPE" in problem and problem.startswith("ramp.ssd:")
+
+
+def test_ssp_entry_escaping_folder_rejected(tmp_path: Path) -> None:
+    ssp = tmp_path / "evil.ssp"
+    with zipfile.ZipFile(ssp, "w") as zf:
+        zf.writestr("SystemStructure.ssd", TEMPLATE)
+        zf.writestr("../evil", "x")
+        zf.writestr("/abs", "x")
+    problems = problems_of(ssp)
+    assert "evil.ssp: entry '../evil': path escapes the extraction folder ('..')" in problems
+    assert "evil.ssp: entry '/abs': absolute path not allowed" in problems
+    assert not (tmp_path.parent / "evil").exists()
+
+
+def test_semantic_problems_reported_together(tmp_path: Path, fmus: Path) -> None:
+    text = TEMPLATE.replace('source="Gain.fmu"', 'source="Missing.fmu"')  # missing FMU
+    text = text.replace('<ssd:Connector name="stop" kind="output"><ssc:Boolean/></ssd:Connector>',
+                        '<ssd:Connector name="stop" kind="output"><ssc:Real/></ssd:Connector>'  # type mismatch
+                        '<ssd:Connector name="nope" kind="output"/>')  # unknown variable
+    path = make_ssd(tmp_path, fmus, text=text)
+    problems = problems_of(path)
+    assert "ramp.ssd: Component Gain/source: FMU file 'Missing.fmu' not found" in problems
+    assert "ramp.ssd: Component Source/Connector stop: type Real does not match Boolean variable in Source.fmu" \
+        in problems
+    assert "ramp.ssd: Component Source/Connector nope: variable 'nope' not found in Source.fmu" in problems
+
+
+def test_unknown_connector_type_and_unit_mismatch(tmp_path: Path, fmus: Path) -> None:
+    conns = ('<ssd:Connection startElement="Source" startConnector="y" endElement="Gain" endConnector="h_nav"/>'
+             '<ssd:Connection startElement="Source" startConnector="stop" endElement="Gain" endConnector="u"/>'
+             '<ssd:Connection startElement="Source" startConnector="elapsed" endElement="Gain" endConnector="u"/>')
+    path = make_ssd(tmp_path, fmus, replace={"</ssd:Connections>": conns + "</ssd:Connections>"})
+    problems = problems_of(path)
+    assert "ramp.ssd: Connection Source.y -> Gain.h_nav: connector 'h_nav' not found in Gain.fmu" in problems
+    assert any(p.startswith("ramp.ssd: Connection Source.stop -> Gain.u:") and "already connected" in p
+               for p in problems)
+    assert len(problems) == 3
+    path = make_ssd(tmp_path, fmus, replace={'startConnector="y" endElement="Gain"': 'startConnector="stop" '
+                                             'endElement="Gain"'})
+    assert problems_of(path) == ["ramp.ssd: Connection Source.stop -> Gain.u: type mismatch: Boolean output "
+                                 "to Real input"]
+    path = make_ssd(tmp_path, fmus, replace={'startConnector="y" endElement="Gain"': 'startConnector="elapsed" '
+                                             'endElement="Gain"'})
+    assert problems_of(path) == ["ramp.ssd: Connection Source.elapsed -> Gain.u: unit mismatch: 's' [s] cannot "
+                                 "be converted to 'ft' [m]"]
+
+
+def test_connector_unit_dimension_mismatch(tmp_path: Path, fmus: Path) -> None:
+    path = make_ssd(tmp_path, fmus, replace={'<ssd:Connector name="u" kind="input"><ssc:Real unit="ft"/>':
+                                             '<ssd:Connector name="u" kind="input"><ssc:Real unit="m/s"/>'})
+    problems = problems_of(path)
+    assert "ramp.ssd: Component Gain/Connector u: unit 'm/s' [m.s-1] is incompatible with unit 'ft' [m] in " \
+           "Gain.fmu" in problems
+
+
+def test_bad_parameter_bindings(tmp_path: Path, fmus: Path) -> None:
+    path = make_ssd(tmp_path, fmus, replace={'<ssv:Parameter name="k"><ssv:Real value="2.0"/></ssv:Parameter>':
+                                             '<ssv:Parameter name="kk"><ssv:Real value="2.0"/></ssv:Parameter>'
+                                             '<ssv:Parameter name="y"><ssv:Real value="2.0"/></ssv:Parameter>'})
+    (tmp_path / "source.ssv").write_text((FIXTURES / "source.ssv").read_text().replace('unit="m/s"', 'unit="m"'))
+    problems = problems_of(path)
+    assert "ramp.ssd: Parameter kk: variable 'kk' not found in Gain.fmu" in problems
+    assert any(p.startswith("ramp.ssd: Parameter y: 'Gain.y' is a continuous output") for p in problems)
+    assert any(p.startswith("source.ssv: Parameter slope: unit 'm' [m] is incompatible") for p in problems)
+
+
+def test_bad_overrides(ssd: Path) -> None:
+    with pytest.raises(OrchestratorError) as info:
+        orchestrator.run(ssd, overrides=["Gain.k=fast", "Gain.nope=1", "Nobody.x=1", "novalue"], progress=False)
+    msg = str(info.value)
+    assert "override 'Gain.k': value 'fast' is not a valid Real" in msg
+    assert "override 'novalue': expected COMPONENT.VARIABLE=VALUE" in msg
+    with pytest.raises(OrchestratorError) as info:
+        orchestrator.run(ssd, overrides=["Gain.nope=1", "Nobody.x=1", "Gain.y=1"], progress=False)
+    msg = str(info.value)
+    assert "variable 'nope' not found in Gain.fmu" in msg and "override 'Nobody.x': unknown component" in msg
+    assert "override 'Gain.y': is a continuous output" in msg
+    with pytest.raises(OrchestratorError, match="step size"):
+        orchestrator.run(ssd, step=-1.0, progress=False)
+
+
+def test_validate_single_fmu(fmus: Path) -> None:
+    assert isinstance(orchestrator.validate(fmus / "Source.fmu"), list)
+    assert orchestrator.validate(fmus / "Nothing.fmu") == [f"{fmus / 'Nothing.fmu'}: file not found"]
+
+
+def test_cli_exit_codes(ssd: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    assert cli_main(["validate", str(ssd)]) == 0
+    assert cli_main(["run", str(ssd), "--out-dir", str(tmp_path), "--no-progress", "--algorithm", "jacobi"]) == 0
+    assert (tmp_path / "Ramp.csv").is_file()
+    assert cli_main(["run", str(ssd), "--set", "Gain.k=abc", "--no-progress"]) == 2
+    assert cli_main(["run", str(ssd), "--set", "Source.fail_at=0.2", "--out-dir", str(tmp_path),
+                     "--no-progress"]) == 1
+    assert cli_main(["validate", str(tmp_path / "missing.ssd")]) == 2
+    err = capsys.readouterr().err
+    assert "value 'abc' is not a valid Real" in err and "Traceback" not in err
