@@ -31,12 +31,19 @@ class RunResult:
     units: dict[str, Optional[str]]
     steps: int  # completed macro steps
     wall_s: float
-    fmu_time_s: float  # time spent inside FMU calls
+    fmu_time_s: float  # time spent inside FMU calls (all of them, including instantiation)
     stop_reason: str  # "stop time", "stop condition C.v at t=...", "error", "interrupted"
     log: list[str] = field(default_factory=list)
     output_path: Optional[Path] = None
     algorithm: str = DEFAULT_ALGORITHM
     step_size: float = 0.0
+    loop_wall_s: float = 0.0  # wall time of the stepping loop only (after initialization)
+    loop_fmu_s: float = 0.0  # time inside FMU calls during the stepping loop
+
+    @property
+    def loop_overhead_fraction(self) -> float:
+        """Fraction of the stepping loop's wall time spent outside FMU calls."""
+        return 0.0 if self.loop_wall_s <= 0 else max(0.0, 1.0 - self.loop_fmu_s / self.loop_wall_s)
 
     @property
     def ok(self) -> bool:
@@ -142,6 +149,7 @@ def _run(system: System, step: Optional[float], stop_time: Optional[float], algo
     all_observers: list[Observer] = [recorder] + list(observers) + ([ProgressBar(system.name)] if progress else [])
 
     wall0 = time.perf_counter()
+    loop0 = loop_fmu0 = None
     status, reason, done = "ok", "stop time", 0
     execution = Execution(system, order)
     failed = False
@@ -158,6 +166,7 @@ def _run(system: System, step: Optional[float], stop_time: Optional[float], algo
                 obs.observe(system.start_time, values)
             slaves = execution.slaves
             observe = [obs.observe for obs in all_observers]
+            loop0, loop_fmu0 = time.perf_counter(), execution.fmu_time
             for t, dt in steps:
                 master_step(slaves, values, t, dt)
                 done += 1
@@ -167,7 +176,7 @@ def _run(system: System, step: Optional[float], stop_time: Optional[float], algo
                 if has_stops:
                     hit = values[stop_idx] > stop_thr
                     if hit.any():
-                        reason = f"stop condition {stop_labels[int(np.argmax(hit))]} at t={t_new:.17g}"
+                        reason = f"stop condition {stop_labels[int(np.argmax(hit))]} at t={t_new!r}"
                         break
         except FmuCallError as e:
             failed = True
@@ -184,6 +193,9 @@ def _run(system: System, step: Optional[float], stop_time: Optional[float], algo
                 except Exception:
                     pass
     finally:
+        end = time.perf_counter()
+        loop_wall = 0.0 if loop0 is None else end - loop0
+        loop_fmu = 0.0 if loop_fmu0 is None else execution.fmu_time - loop_fmu0
         execution.close(terminate=not failed)
         wall = time.perf_counter() - wall0
         output_path = None
@@ -193,4 +205,5 @@ def _run(system: System, step: Optional[float], stop_time: Optional[float], algo
     return RunResult(status=status, time=recorder.time, signals=recorder.columns(),
                      units={s.name: s.unit for s in execution.signals}, steps=done, wall_s=wall,
                      fmu_time_s=execution.fmu_time, stop_reason=reason, log=[str(m) for m in execution.log],
-                     output_path=output_path, algorithm=algorithm, step_size=h)
+                     output_path=output_path, algorithm=algorithm, step_size=h, loop_wall_s=loop_wall,
+                     loop_fmu_s=loop_fmu)

@@ -49,7 +49,8 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         return 2
     print(f"status: {result.status}")
     print(f"stop reason: {result.stop_reason}; steps: {result.steps}; wall {result.wall_s:.3f} s, "
-          f"inside FMUs {result.fmu_time_s:.3f} s (overhead {100 * result.overhead_fraction:.1f} %)")
+          f"inside FMUs {result.fmu_time_s:.3f} s (overhead {100 * result.overhead_fraction:.1f} %, "
+          f"stepping loop {100 * result.loop_overhead_fraction:.1f} %)")
     if result.output_path is not None:
         print(f"results: {result.output_path}")
     return 0 if result.ok else 1

@@ -39,7 +39,7 @@ class FmuCallError(Exception):
 
     def __init__(self, component: str, call: str, t: float, cause: BaseException) -> None:
         self.component, self.call, self.t, self.cause = component, call, t, cause
-        super().__init__(f"{component}.{call} at t={t:.17g}: {cause}")
+        super().__init__(f"{component}.{call} at t={t!r}: {cause}")
 
 
 @dataclass
@@ -227,8 +227,11 @@ class Execution:
                 self._dirs.append(d)
                 safe_extract(comp.fmu_path, d, fmu_name(comp))
                 extracted[key] = d
-            fmu = FMU2Slave(guid=md.guid, unzipDirectory=extracted[key],
-                            modelIdentifier=md.coSimulation.modelIdentifier, instanceName=name)
+            try:
+                fmu = FMU2Slave(guid=md.guid, unzipDirectory=extracted[key],
+                                modelIdentifier=md.coSimulation.modelIdentifier, instanceName=name)
+            except Exception as e:  # missing binary for this platform, unloadable library
+                raise FmuCallError(name, "loadLibrary", start_time, e) from e
             slave = Slave(name, fmu)
             self.slaves.append(slave)
             slave.call("fmi2Instantiate", start_time, fmu.instantiate, False, self._logger(), True)

@@ -8,6 +8,7 @@ document are collected in ``System.problems`` and checked by :mod:`orchestrator.
 from __future__ import annotations
 
 import os
+import re
 import shutil
 import stat
 import tempfile
@@ -39,6 +40,7 @@ ALGORITHMS = ("jacobi", "gauss-seidel")
 TYPES = ("Real", "Integer", "Boolean", "String", "Enumeration", "Binary")
 
 PathLike = Union[str, os.PathLike]
+_URI_SCHEME = re.compile(r"^[A-Za-z][A-Za-z0-9+.-]+:")  # file:, http:, ... (not a drive letter)
 
 
 # -- data model ------------------------------------------------------------------------------------
@@ -269,9 +271,10 @@ def _read_parameter_set(ps: etree._Element) -> list[ParameterValue]:
 def _resolve_resource(base_dir: Path, source: str, label: str, what: str, inside: Optional[Path],
                       problems: list[str]) -> Optional[Path]:
     """Path of a file referenced by ``source`` (relative to the .ssd); inside an .ssp it must stay inside."""
-    if source.startswith("file:"):
-        source = source[5:].lstrip("/") if source.startswith("file:/") and inside is not None else source[5:]
-    path = (base_dir / source)
+    if source is None or _URI_SCHEME.match(source):
+        problems.append(f"{label}: {what}: source '{source}' must be a relative path (URIs are not supported)")
+        return None
+    path = base_dir / source
     if inside is not None:
         resolved = path.resolve()
         if resolved != inside and inside not in resolved.parents:

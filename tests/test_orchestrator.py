@@ -137,8 +137,7 @@ def test_runs_are_bit_identical(ssd: Path, tmp_path: Path) -> None:
 
 def test_fmu_error_mid_run_keeps_partial_results(ssd: Path, tmp_path: Path) -> None:
     r = orchestrator.run(ssd, overrides=["Source.fail_at=0.35"], out_dir=tmp_path, progress=False)
-    assert r.status.startswith("failed: Source.fmi2DoStep at t=0.30000000000000004") or \
-        r.status.startswith("failed: Source.fmi2DoStep at t=0.3"), r.status
+    assert r.status.startswith("failed: Source.fmi2DoStep at t=0.30000000000000004: "), r.status
     assert "Source failure injected at t=0.4" in r.status
     assert any("Source failure injected" in m for m in r.log)
     assert r.stop_reason == "error" and r.steps == 3 and len(r.time) == 4
@@ -274,3 +273,82 @@ def test_cli_exit_codes(ssd: Path, tmp_path: Path, capsys: pytest.CaptureFixture
     assert cli_main(["validate", str(tmp_path / "missing.ssd")]) == 2
     err = capsys.readouterr().err
     assert "value 'abc' is not a valid Real" in err and "Traceback" not in err
+
+
+def test_keyboard_interrupt_keeps_partial_results(ssd: Path, tmp_path: Path) -> None:
+    class Interrupt:
+        def start(self, signals, n_steps, t0, t_end):  # noqa: ANN001, ANN201
+            self.n = 0
+
+        def observe(self, t, values):  # noqa: ANN001, ANN201
+            self.n += 1
+            if self.n == 3:
+                raise KeyboardInterrupt
+
+        def finish(self, status):  # noqa: ANN001, ANN201
+            self.status = status
+
+    obs = Interrupt()
+    r = orchestrator.run(ssd, out_dir=tmp_path, observers=[obs], progress=False)
+    assert r.status == "failed: interrupted" == obs.status and r.stop_reason == "interrupted"
+    assert len(r.time) == 3 and len(r.output_path.read_text().splitlines()) == 4
+
+
+def test_ssp_symlink_and_escaping_source_rejected(tmp_path: Path) -> None:
+    ssp = tmp_path / "link.ssp"
+    with zipfile.ZipFile(ssp, "w") as zf:
+        zf.writestr("SystemStructure.ssd", TEMPLATE)
+        info = zipfile.ZipInfo("resources/link.fmu")
+        info.external_attr = (0o120777 << 16)
+        zf.writestr(info, "/etc/passwd")
+    assert problems_of(ssp) == ["link.ssp: entry 'resources/link.fmu': symbolic links are not allowed"]
+    ssp = tmp_path / "outside.ssp"
+    with zipfile.ZipFile(ssp, "w") as zf:
+        zf.writestr("SystemStructure.ssd", TEMPLATE.replace('source="Gain.fmu"', 'source="../Gain.fmu"'))
+    problems = problems_of(ssp)
+    assert "SystemStructure.ssd: Component Gain: source '../Gain.fmu' points outside the archive" in problems
+
+
+def test_system_level_binding_and_prefix(tmp_path: Path, fmus: Path) -> None:
+    binding = ('<ssd:ParameterBindings><ssd:ParameterBinding prefix="Gain."><ssd:ParameterValues>'
+               '<ssv:ParameterSet version="1.0" name="sys"><ssv:Parameters>'
+               '<ssv:Parameter name="bias"><ssv:Real value="0.3048" unit="m"/></ssv:Parameter>'
+               '</ssv:Parameters></ssv:ParameterSet></ssd:ParameterValues></ssd:ParameterBinding>'
+               '</ssd:ParameterBindings>')
+    path = make_ssd(tmp_path, fmus, replace={"<ssd:Elements>": binding + "<ssd:Elements>"})
+    r = orchestrator.run(path, progress=False)
+    np.testing.assert_allclose(r.signals["Gain.y"], K * 10 * r.time + 1.0, atol=1e-12)  # 0.3048 m = 1 ft
+
+
+def test_bad_annotations_and_parameter_file(tmp_path: Path, fmus: Path) -> None:
+    stop = stop_annotation('<StopCondition component="Nope" variable="x"/>',
+                           '<StopCondition component="Gain" variable="u"/>')
+    path = make_ssd(tmp_path, fmus, stop=stop, replace={'algorithm="gauss-seidel"': 'algorithm="newton"'})
+    (tmp_path / "source.ssv").write_text("<ssv:ParameterSet xmlns:ssv='http://ssp-standard.org/SSP1/"
+                                         "SystemStructureParameterValues' version='1.0'/>")
+    problems = problems_of(path)
+    assert any(p.startswith("ramp.ssd: Annotation org.boostsim.master/Master/algorithm: 'newton'") for p in problems)
+    assert "ramp.ssd: StopCondition Nope.x: component 'Nope' not found" in problems
+    assert any(p.startswith("ramp.ssd: StopCondition Gain.u: 'u' must be a Boolean, Integer or Real output")
+               for p in problems)
+    assert any(p.startswith("source.ssv: line 1: schema:") for p in problems)
+
+
+def test_fmu_validation_via_fmpy(fmus: Path) -> None:
+    problems = orchestrator.validate(fmus / "Source.fmu")
+    assert problems and all(p.startswith("Source.fmu: ") for p in problems)  # pythonfmu omits InitialUnknowns
+
+
+def test_same_fmu_twice_in_a_loop(tmp_path: Path) -> None:
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("bench", Path(__file__).parents[1] / "benchmarks" /
+                                                  "bench_orchestrator.py")
+    bench = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(bench)
+    ssd = bench.build(tmp_path)
+    r = orchestrator.run(ssd, step=0.5, stop_time=1.0, algorithm="jacobi", progress=False)
+    assert r.ok and len(r.signals) == 40
+    # y = 0.5*u + t with u = other's y at the previous point: y(0.5) = 0.5, y(1) = 0.25 + 1
+    np.testing.assert_allclose(r.signals["A.y3"], [0.0, 0.5, 1.25])
+    np.testing.assert_allclose(r.signals["B.y19"], [0.0, 0.5, 1.25])
