@@ -274,8 +274,22 @@ static void host_log(Shim* s, fmi2Status status, const char* category, const cha
 {
     if (s == NULL || s->host.logger == NULL) return;
     if (status == fmi2OK && !s->logging_on) return;
-    s->host.logger(s->host.componentEnvironment, s->name, status,
-                   category ? category : category_of(status), "%s", message ? message : "");
+    /* The message is the format string: escape '%' so that formatting hosts print it verbatim
+     * and hosts that do not format (e.g. a ctypes callback) still get the plain text. */
+    {
+        const char* m = message ? message : "";
+        size_t i, j = 0, n = strlen(m);
+        char* escaped = (char*)malloc(2 * n + 1);
+        if (escaped == NULL) return;
+        for (i = 0; i < n; i++) {
+            if (m[i] == '%') escaped[j++] = '%';
+            escaped[j++] = m[i];
+        }
+        escaped[j] = 0;
+        s->host.logger(s->host.componentEnvironment, s->name, status,
+                       category ? category : category_of(status), escaped);
+        free(escaped);
+    }
 }
 
 /* Logger handed to pythonfmu: filters by our own loggingOn, never re-interprets '%'. */
@@ -565,6 +579,11 @@ def stable_guid(model_description: ET.Element) -> str:
     root = ET.fromstring(ET.tostring(model_description))
     root.set("guid", "")
     root.attrib.pop("generationDateAndTime", None)
+    for element in root.iter():  # formatting does not matter
+        if element.text is not None and not element.text.strip():
+            element.text = None
+        if element.tail is not None and not element.tail.strip():
+            element.tail = None
     digest = hashlib.sha256(ET.tostring(root, encoding="utf-8")).digest()
     return "{" + str(uuid.UUID(bytes=digest[:16], version=5)) + "}"
 

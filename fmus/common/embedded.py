@@ -36,7 +36,7 @@ def retain(namespace: object) -> None:
     """Hold one more reference to the entry module's globals.
 
     pythonfmu 0.7.0's ``findClass`` (PySlaveInstance.cpp) executes the slave module's source in
-    the module dict and then ``Py_DECREF``\ s that *borrowed* dict once per ``fmi2Instantiate``; the
+    the module dict and then releases (``Py_DECREF``) that *borrowed* dict once per ``fmi2Instantiate``; the
     generated entry module calls this on every execution, which balances the extra release
     (without it the second instantiation in one process crashes).
     """
@@ -77,9 +77,14 @@ def bootstrap(resources: str) -> None:
             f"this FMU was built for Python {wanted} but runs in Python {have} "
             f"({sys.executable or 'embedded interpreter'}); rebuild it or use a Python {wanted} host"
         )
+    # Recorded dirs go before the interpreter's own site-packages (which may hold another numpy)
+    # but after the FMU resources and the stdlib; no .pth processing: keep the FMU hermetic.
+    sites = [i for i, p in enumerate(sys.path) if os.path.basename(p.rstrip("/")) in ("site-packages", "dist-packages")]
+    position = sites[0] if sites else len(sys.path)
     for directory in config.get("site", []):
         if directory not in sys.path and os.path.isdir(directory):
-            sys.path.append(directory)  # no .pth processing: keep the FMU hermetic
+            sys.path.insert(position, directory)
+            position += 1
     for requirement in config.get("require", []):
         name, _, built_with = requirement.partition(" ")
         try:
