@@ -1,0 +1,81 @@
+"""Median wall time per communication step of a co-simulation FMU, via fmpy's FMU2Slave.
+
+Usage::
+
+    python benchmarks/bench_fmu_step.py PATH.fmu --steps 1000 --step 0.1 --repeat 5 \
+        [--set NAME=VALUE ...] [--get NAME ...]
+
+Each repeat instantiates the FMU, initialises it (start values + ``--set``), then times
+``steps`` calls of ``fmi2DoStep`` (plus ``fmi2GetReal`` of the ``--get`` variables, default: all
+outputs, as a master would). Prints the per-repeat time per step and the median.
+"""
+from __future__ import annotations
+
+import argparse
+import shutil
+import statistics
+import sys
+import time
+
+from fmpy import extract, read_model_description
+from fmpy.fmi2 import FMU2Slave
+
+
+def bench(path: str, steps: int, step: float, repeat: int, sets: dict[str, float], gets: list[str]) -> list[float]:
+    """Seconds per communication step for each repeat."""
+    md = read_model_description(path)
+    variables = {v.name: v for v in md.modelVariables}
+    unknown = [n for n in list(sets) + gets if n not in variables]
+    if unknown:
+        raise SystemExit(f"unknown variables: {unknown}")
+    get_vrs = [variables[n].valueReference for n in gets] or [
+        v.valueReference for v in md.modelVariables if v.causality == "output" and v.type == "Real"]
+    unzipped = extract(path)
+    timings = []
+    try:
+        for r in range(repeat):
+            slave = FMU2Slave(guid=md.guid, unzipDirectory=unzipped, instanceName=f"bench{r}",
+                              modelIdentifier=md.coSimulation.modelIdentifier)
+            slave.instantiate()
+            slave.setupExperiment(startTime=0.0)
+            for name, value in sets.items():
+                slave.setReal([variables[name].valueReference], [value])
+            slave.enterInitializationMode()
+            slave.exitInitializationMode()
+            t = 0.0
+            start = time.perf_counter()
+            for k in range(steps):
+                slave.doStep(currentCommunicationPoint=t, communicationStepSize=step)
+                slave.getReal(get_vrs)
+                t = (k + 1) * step
+            timings.append((time.perf_counter() - start) / steps)
+            slave.terminate()
+            slave.freeInstance()
+    finally:
+        shutil.rmtree(unzipped, ignore_errors=True)
+    return timings
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("fmu")
+    parser.add_argument("--steps", type=int, default=1000)
+    parser.add_argument("--step", type=float, default=0.1)
+    parser.add_argument("--repeat", type=int, default=5)
+    parser.add_argument("--set", action="append", default=[], metavar="NAME=VALUE")
+    parser.add_argument("--get", action="append", default=[], metavar="NAME")
+    args = parser.parse_args(argv)
+    sets = {}
+    for item in args.set:
+        name, _, value = item.partition("=")
+        sets[name] = float(value)
+    timings = bench(args.fmu, args.steps, args.step, args.repeat, sets, args.get)
+    for r, t in enumerate(timings):
+        print(f"repeat {r}: {t * 1e6:.1f} us/step")
+    print(f"median: {statistics.median(timings) * 1e6:.1f} us/step "
+          f"({args.steps} steps of {args.step} s, {args.repeat} repeats, {args.fmu})")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
