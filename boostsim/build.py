@@ -257,6 +257,17 @@ INNER_FUNCTIONS(DECLARE_POINTER)
 
 static pthread_mutex_t init_lock = PTHREAD_MUTEX_INITIALIZER;
 static int initialised = 0;
+static void (*finalize_inner)(void) = NULL;
+
+/* pythonfmu 0.7.0 frees its static std::shared_ptr<PyState> in the exit handlers and then its
+ * __attribute__((destructor)) assigns to the destroyed shared_ptr: a use-after-free write that
+ * corrupts the heap (seen as "free(): corrupted unsorted chunks" in libgfortran at exit).
+ * Registered after pythonfmu's static initialisers, this handler runs first (LIFO) and resets
+ * the pointer through pythonfmu's own finalizePythonInterpreter(), so both later steps are no-ops. */
+static void at_exit_finalize(void)
+{
+    if (finalize_inner) finalize_inner();
+}
 
 static const char* category_of(fmi2Status status)
 {
@@ -332,6 +343,8 @@ static int initialise(const char* resources, char* err, size_t n)
     typedef int (*IsInitialized_t)(void);
     typedef wchar_t* (*DecodeLocale_t)(const char*, size_t*);
     typedef void (*SetProgramName_t)(const wchar_t*);
+    typedef void (*InitializeEx_t)(int);
+    typedef void* (*SaveThread_t)(void);
     char line[PATH_MAX + 64], file[PATH_MAX + 64], tried[2048] = "", program[PATH_MAX] = "";
     char version[32] = "?";
     IsInitialized_t is_initialized = (IsInitialized_t)dlsym(RTLD_DEFAULT, "Py_IsInitialized");
@@ -368,9 +381,18 @@ static int initialise(const char* resources, char* err, size_t n)
         if (is_initialized != NULL && !is_initialized() && program[0]) {
             DecodeLocale_t decode = (DecodeLocale_t)dlsym(python, "Py_DecodeLocale");
             SetProgramName_t set_program = (SetProgramName_t)dlsym(python, "Py_SetProgramName");
+            InitializeEx_t initialize = (InitializeEx_t)dlsym(python, "Py_InitializeEx");
+            SaveThread_t save_thread = (SaveThread_t)dlsym(python, "PyEval_SaveThread");
             if (decode && set_program) {
                 wchar_t* wide = decode(program, NULL); /* kept alive: Python keeps the pointer */
                 if (wide) set_program(wide);
+            }
+            /* Initialise here (no signal handlers) and release the GIL, so pythonfmu finds an
+             * initialised interpreter and never calls Py_Finalize at exit (finalising numpy's
+             * runtime corrupts the heap seen by libgfortran's exit handlers). */
+            if (initialize && save_thread) {
+                initialize(0);
+                (void)save_thread();
             }
         }
     }
@@ -394,6 +416,8 @@ static int initialise(const char* resources, char* err, size_t n)
         if (p_##fn == NULL) { snprintf(err, n, "boostsim shim: %s lacks %s", file, #fn); return 0; }
         INNER_FUNCTIONS(RESOLVE)
 #undef RESOLVE
+        finalize_inner = (void (*)(void))dlsym(inner, "finalizePythonInterpreter");
+        if (finalize_inner) atexit(at_exit_finalize);
     }
     return 1;
 }
