@@ -28,8 +28,17 @@ The fix used here is a small C shim compiled at build time (source: ``SHIM_SOURC
    ``RTLD_NOW|RTLD_GLOBAL`` (so numpy's extensions resolve too) and, if the interpreter is not
    initialised yet, sets its program name to the building base interpreter so that the right
    standard library is found (a C host has no ``python`` executable; Python would otherwise guess
-   from ``PATH`` and could pick e.g. Debian's /usr/bin/python3.11);
-2. ``dlopen``\\ s ``pythonfmu-export.so`` (RTLD_LOCAL) next to itself and forwards every FMI call.
+   from ``PATH`` and could pick e.g. Debian's /usr/bin/python3.11), initialises it with
+   ``Py_InitializeEx(0)`` (no signal handlers) and releases the GIL -- pythonfmu then never
+   calls ``Py_Finalize``;
+2. ``dlopen``\\ s ``pythonfmu-export.so`` (RTLD_LOCAL) next to itself and forwards every FMI call;
+3. registers an ``atexit`` handler calling pythonfmu's ``finalizePythonInterpreter`` -- without
+   it pythonfmu 0.7.0 writes into its already destroyed static ``shared_ptr<PyState>`` at process
+   exit (heap corruption, ``free(): corrupted unsorted chunks`` in libgfortran, exit code 134).
+
+Another pythonfmu 0.7.0 defect worked around: ``findClass`` releases a *borrowed* reference to
+the slave module's dict on every ``fmi2Instantiate``; the generated entry module re-retains it
+(:func:`fmus.common.embedded.retain`), otherwise the 2nd instantiation in a process segfaults.
 
 No LD_PRELOAD, PYTHONPATH, PYTHONHOME or LD_LIBRARY_PATH is needed.
 
