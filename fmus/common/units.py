@@ -29,6 +29,8 @@ UNITS: dict[str, tuple[dict[str, int], dict[str, float]]] = {
     "m2": ({"m": 2}, {"ft2": FT**2}),
     "kg/m3": ({"kg": 1, "m": -3}, {"slug/ft3": SLUG / FT**3}),
     "1/m": ({"m": -1}, {"1/ft": 1 / FT}),
+    "m2/s": ({"m": 2, "s": -1}, {}),
+    "m2/s2": ({"m": 2, "s": -2}, {}),
     "m3/s2": ({"m": 3, "s": -2}, {"ft3/s2": FT**3}),
 }
 

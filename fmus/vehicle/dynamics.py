@@ -137,6 +137,12 @@ class Vehicle:
         self._cl_hyper = aero.hypersonic_lift_coefficient(p.alpha, self._geo)
         self._controls = (0.0, 0.0)
 
+    def set_alpha(self, alpha: float) -> None:
+        """Change the angle of attack in flight (a tunable parameter)."""
+        self.params = replace(self.params, alpha=alpha)
+        self.params.validate()
+        self._cl_hyper = aero.hypersonic_lift_coefficient(alpha, self._geo)
+
     def set_params(self, params: VehicleParams) -> None:
         """Replace parameters (before the first step) and reset to the launch state."""
         params.validate()
