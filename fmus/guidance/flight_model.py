@@ -100,8 +100,8 @@ def _balance(model: OnboardModel, v, h, hp, m, thrust, vdot, normal_accel):
 
 
 def quasi_steady(model: OnboardModel, v: np.ndarray, h: np.ndarray, hp: np.ndarray, m: np.ndarray,
-                 thrust: np.ndarray | float, hpp: np.ndarray | None = None, iterations: int = 40) -> FlightCondition:
-    """Solve Eqs. (13)-(15) for Vdot and theta_T at each point (bisection, vectorised).
+                 thrust: np.ndarray | float, hpp: np.ndarray | None = None, iterations: int = 14) -> FlightCondition:
+    """Solve Eqs. (13)-(15) for Vdot and theta_T at each point (vectorised Illinois root finding).
 
     With ``hpp`` the normal acceleration V gamma_dot of Eq. (16) (Vddot neglected as in the
     paper) is included (the control law, Eq. 17); without it gamma_dot = 0 (Appendix B).
@@ -125,15 +125,48 @@ def quasi_steady(model: OnboardModel, v: np.ndarray, h: np.ndarray, hp: np.ndarr
         out = _balance(model, v, h, hp, m, thrust, a, normal)
         return out[0] - a, out
 
+    # secant iterations from the thrust acceleration converge in a few passes where the balance
+    # is smooth; Illinois bracketing is the fallback for points that do not
+    a0 = np.clip(thrust / m, lo, hi)
+    r0, _ = residual(a0)
+    a1 = np.clip(a0 + r0, lo, hi)
+    for _ in range(8):
+        r1, _ = residual(a1)
+        converged = np.abs(r1) <= 1e-9 * np.maximum(1.0, np.abs(a1))
+        if np.all(converged):
+            break
+        denom = r1 - r0
+        step = np.where(np.abs(denom) > 1e-300, r1 * (a1 - a0) / np.where(denom == 0, 1.0, denom), 0.0)
+        a0, r0 = a1, r1
+        a1 = np.clip(a1 - step, lo, hi)
+    else:
+        converged = np.zeros(shape, dtype=bool)
+    if np.all(converged):
+        r, (rhs, gi, ge, ve, q, lift, drag, theta, feasible) = residual(a1)
+        a = a1
+        feasible = feasible & (a > 1e-5)
+        return FlightCondition(a, gi, ge, ve, q, lift, drag, theta, feasible)
     r_lo, _ = residual(lo)
+    r_hi, _ = residual(hi)
+    a = lo.copy()
+    side = np.zeros(shape)
     for _ in range(iterations):
-        mid = 0.5 * (lo + hi)
-        r_mid, _ = residual(mid)
-        go_up = (r_mid > 0.0) == (r_lo > 0.0)
-        lo = np.where(go_up, mid, lo)
-        r_lo = np.where(go_up, r_mid, r_lo)
-        hi = np.where(go_up, hi, mid)
-    a = 0.5 * (lo + hi)
+        denom = r_lo - r_hi
+        a = np.where(np.abs(denom) > 0, (lo * (-r_hi) + hi * r_lo) / np.where(denom == 0, 1.0, denom), 0.5 * (lo + hi))
+        a = np.clip(a, np.minimum(lo, hi), np.maximum(lo, hi))
+        r_a, _ = residual(a)
+        same_as_lo = (r_a > 0.0) == (r_lo > 0.0)
+        # replace the end point with the same sign; halve the other's residual if it is kept twice
+        lo = np.where(same_as_lo, a, lo)
+        r_lo_new = np.where(same_as_lo, r_a, r_lo)
+        hi = np.where(same_as_lo, hi, a)
+        r_hi_new = np.where(same_as_lo, r_hi, r_a)
+        r_hi_new = np.where(same_as_lo & (side > 0), 0.5 * r_hi_new, r_hi_new)
+        r_lo_new = np.where(~same_as_lo & (side < 0), 0.5 * r_lo_new, r_lo_new)
+        side = np.where(same_as_lo, 1.0, -1.0)
+        r_lo, r_hi = r_lo_new, r_hi_new
+        if np.all(np.abs(r_a) <= 1e-9 * np.maximum(1.0, np.abs(a))):
+            break
     r, (rhs, gi, ge, ve, q, lift, drag, theta, feasible) = residual(a)
     feasible = feasible & (np.abs(r) <= 1e-6 * np.maximum(1.0, np.abs(a)) + 1e-3) & (a > 1e-5)
     return FlightCondition(a, gi, ge, ve, q, lift, drag, theta, feasible)

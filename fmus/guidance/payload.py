@@ -34,13 +34,18 @@ class Targets:
     tolerance: float = 1e-4  # stop when J falls by more than this (Results)
     max_iterations: int = 60
     grid_points: int = 121
+    theta_max: float = math.radians(74.5)
+    theta_min: float = math.radians(-11.5)
+    gimbal_penalty: float = 0.5  # cost per rad of mean gimbal demand outside the limits
+    h1p_max: float = 100.0  # s, search bound of the modern optimiser
 
 
 @dataclass
 class Evaluation:
     """J and what it was computed from."""
 
-    J: float
+    J: float  # payload ratio m_p/m0 of Eq. (B2)
+    penalty: float  # gimbal-feasibility penalty (0 when every point is flyable)
     feasible: bool
     v: np.ndarray
     h: np.ndarray
@@ -52,6 +57,11 @@ class Evaluation:
     v_a: float = math.nan  # point A (q boundary entry), nan if none
     v_b: float = math.nan
     gamma_c: float = math.nan
+
+    @property
+    def cost(self) -> float:
+        """What the optimisers maximise: J less the feasibility penalty."""
+        return self.J - self.penalty
 
 
 def velocity_grid(profile: Profile, n: int) -> np.ndarray:
@@ -95,10 +105,11 @@ def _march_mass(v: np.ndarray, mass_levels: np.ndarray, m_vdot: np.ndarray, thru
     return mass, vdot
 
 
-def evaluate(profile: Profile, model: OnboardModel, m_start: float, q_max: float, n: int = 121,
+def evaluate(profile: Profile, model: OnboardModel, m_start: float, targets: Targets,
              mass_levels: int = 6) -> Evaluation:
     """J of Eq. (B2) for flying ``profile`` from its start with mass ``m_start``."""
-    v = velocity_grid(profile, n)
+    q_max = targets.q_max
+    v = velocity_grid(profile, targets.grid_points)
     h = profile.h(v)
     hp = profile.dh(v)
     m_lo = 0.03 * model.m0
@@ -108,10 +119,6 @@ def evaluate(profile: Profile, model: OnboardModel, m_start: float, q_max: float
                       np.broadcast_to(hp, grid_m.shape), grid_m, model.thrust)
     thrust = np.full(v.shape, model.thrust)
     mass, vdot = _march_mass(v, levels, grid_m * fc.vdot, thrust, model, m_start)
-
-    def at_mass(table: np.ndarray) -> np.ndarray:
-        return np.array([np.interp(mass[j], levels, table[:, j]) for j in range(v.size)])
-
     exact = quasi_steady(model, v, h, hp, mass, model.thrust)
     q, feasible_pt, gamma_i = exact.q, exact.feasible, exact.gamma_i
     on_ab = np.zeros(v.shape, dtype=bool)
@@ -122,12 +129,12 @@ def evaluate(profile: Profile, model: OnboardModel, m_start: float, q_max: float
         ib = len(over) - 1 - int(np.argmax(over[::-1]))
         g_c = float(gamma_i[ia])
         seg = slice(ia, ib + 1)
-        hq, hp_q, vdot_q, _, _, t_q = q_boundary_flight(
+        _, hp_q, vdot_q, _, _, t_q = q_boundary_flight(
             model, np.broadcast_to(v[seg], (mass_levels, ib + 1 - ia)), grid_m[:, seg], g_c, q_max)
         ok = np.all((hp_q > 0) & (vdot_q > 0) & (t_q <= model.thrust), axis=0)
         m_vdot = grid_m * fc.vdot
         m_vdot[:, seg] = np.where(ok, grid_m[:, seg] * vdot_q, m_vdot[:, seg])
-        # throttle of Eq. (25) at the mass reached there (first-march estimate)
+        # the throttled thrust of Eq. (25) at the mass reached there
         t_ab = np.array([np.interp(mass[ia + k], levels, t_q[:, k]) for k in range(ib + 1 - ia)])
         thrust[seg] = np.where(ok, np.minimum(t_ab, model.thrust), model.thrust)
         on_ab[seg] = ok
@@ -136,7 +143,15 @@ def evaluate(profile: Profile, model: OnboardModel, m_start: float, q_max: float
         q = np.where(on_ab, q_max, q)
     feasible = bool(np.all(feasible_pt | on_ab) and mass[-1] > m_lo)
     J = float(mass[-1] / model.m0)
-    return Evaluation(J, feasible, v, h, vdot, mass, thrust, q, on_ab, v_a, v_b, g_c)
+    penalty = 0.0
+    if targets.gimbal_penalty > 0.0:
+        # the quasi-steady J ignores V gamma_dot (Appendix B); a profile whose Eq. (17) gimbal
+        # demand, with gamma_dot, leaves [theta_min, theta_max] cannot be flown: penalise it
+        dyn = quasi_steady(model, v, h, hp, mass, thrust, hpp=profile.d2h(v))
+        excess = np.maximum(dyn.theta_t - targets.theta_max, 0.0) + np.maximum(targets.theta_min - dyn.theta_t, 0.0)
+        excess = np.where(on_ab, 0.0, np.where(dyn.feasible, excess, 1.0))
+        penalty = targets.gimbal_penalty * float(np.trapezoid(excess, v) / (v[-1] - v[0]))
+    return Evaluation(J, penalty, feasible, v, h, vdot, mass, thrust, q, on_ab, v_a, v_b, g_c)
 
 
 def _vdot_partials(model, v, h, hp, m, thrust, vdot):
@@ -181,80 +196,116 @@ class OptimisationResult:
     iterations: int
     converged: bool
     evaluation: Evaluation
+    profile: Profile
     history: list[tuple[float, float, float]] = field(default_factory=list)
 
 
-def _build(start: tuple[float, float, float], targets: Targets, h1: float, h1p: float) -> Profile:
+Start = tuple[float, float, float]  # (V_i, h, h') where the new profile begins
+
+
+def junction_velocity(v0: float, targets: Targets) -> float:
+    """V_1, or past it (a re-plan late in the initial phase) 30% of the way from V_0 to V_f."""
+    if v0 < targets.v1 - 0.05 * (targets.vf - targets.v1):
+        return targets.v1
+    return v0 + 0.3 * (targets.vf - v0)
+
+
+def build_profile(start: Start, targets: Targets, h1: float, h1p: float) -> Profile:
+    """The two-segment profile of Eqs. (8)-(12) from ``start`` through (V_1, h_1, h_1')."""
     v0, h0, hp0 = start
-    v1 = targets.v1 if v0 < targets.v1 - 0.05 * (targets.vf - targets.v1) else v0 + 0.3 * (targets.vf - v0)
-    return Profile.two_segment(v0, h0, hp0, v1, h1, h1p, targets.vf, targets.hf, targets.hpf)
+    return Profile.two_segment(v0, h0, hp0, junction_velocity(v0, targets), h1, h1p,
+                               targets.vf, targets.hf, targets.hpf)
 
 
-def _clip(start, targets: Targets, h1: float, h1p: float) -> tuple[float, float]:
-    return min(max(h1, start[1]), targets.h1_max), max(h1p, 0.0)
+def h1_bounds(start: Start, targets: Targets) -> tuple[float, float]:
+    """h_1 in [h_0, h_1max]; past V_1 (the junction moved ahead) h_1 may rise to h_f."""
+    if junction_velocity(start[0], targets) != targets.v1:
+        return start[1], max(targets.hf, start[1])
+    return start[1], max(targets.h1_max, start[1])
 
 
-def optimise_signum(start: tuple[float, float, float], m_start: float, model: OnboardModel, targets: Targets,
+def _clip(start: Start, targets: Targets, h1: float, h1p: float) -> tuple[float, float]:
+    lo, hi = h1_bounds(start, targets)
+    return min(max(h1, lo), hi), max(h1p, 0.0)  # h_1' >= 0 (Application)
+
+
+def _penalty_gradient(start, m_start, model, targets, h1, h1p, base: Evaluation) -> tuple[float, float]:
+    """Forward differences of the feasibility penalty (zero when the profile is flyable)."""
+    if targets.gimbal_penalty <= 0.0:
+        return 0.0, 0.0
+    d1, d2 = 0.02 * targets.step_h1, 0.02 * targets.step_h1p
+    e1 = evaluate(build_profile(start, targets, h1 + d1, h1p), model, m_start, targets)
+    e2 = evaluate(build_profile(start, targets, h1, h1p + d2), model, m_start, targets)
+    return (e1.penalty - base.penalty) / d1, (e2.penalty - base.penalty) / d2
+
+
+def optimise_signum(start: Start, m_start: float, model: OnboardModel, targets: Targets,
                     h1: float, h1p: float) -> OptimisationResult:
-    """The paper's SIGNUM gradient steps, Eq. (B3), with h_1' >= 0 and h_1 <= h_1max."""
+    """The paper's SIGNUM gradient steps, Eq. (B3), with h_1' >= 0 and h_1 <= h_1max.
+
+    The sign is that of dJ/dp (Eq. B4) less the gradient of the feasibility penalty; the
+    search stops when the cost falls by more than the tolerance, or returns to a visited point.
+    """
     h1, h1p = _clip(start, targets, h1, h1p)
-    prof = _build(start, targets, h1, h1p)
-    ev = evaluate(prof, model, m_start, targets.q_max, targets.grid_points)
+    prof = build_profile(start, targets, h1, h1p)
+    ev = evaluate(prof, model, m_start, targets)
     best = (h1, h1p, ev, prof)
-    history = [(h1, h1p, ev.J)]
+    history = [(h1, h1p, ev.cost)]
     converged = False
     it = 0
     for it in range(1, targets.max_iterations + 1):
+        b1, b2 = best[0], best[1]
         g1, g2 = sensitivities(best[3], model, best[2])
-        n1, n2 = _clip(start, targets, best[0] + targets.step_h1 * np.sign(g1), best[1] + targets.step_h1p * np.sign(g2))
-        if (n1, n2) == (best[0], best[1]):
-            converged = True  # pinned on the constraints
+        p1, p2 = _penalty_gradient(start, m_start, model, targets, b1, b2, best[2])
+        n1, n2 = _clip(start, targets, b1 + targets.step_h1 * np.sign(g1 - p1), b2 + targets.step_h1p * np.sign(g2 - p2))
+        if (n1, n2) == (b1, b2) or any(abs(n1 - a) < 1e-6 and abs(n2 - b) < 1e-9 for a, b, _ in history):
+            converged = True  # pinned on the constraints, or oscillating about the optimum
             break
-        prof = _build(start, targets, n1, n2)
-        ev = evaluate(prof, model, m_start, targets.q_max, targets.grid_points)
-        history.append((n1, n2, ev.J))
-        if ev.J < best[2].J - targets.tolerance or (ev.J <= best[2].J and len(history) > 3
-                                                     and (n1, n2) in [(a, b) for a, b, _ in history[:-1]]):
+        prof = build_profile(start, targets, n1, n2)
+        ev = evaluate(prof, model, m_start, targets)
+        history.append((n1, n2, ev.cost))
+        if ev.cost < best[2].cost - targets.tolerance:
             converged = True
             break
-        if ev.J >= best[2].J or not best[2].feasible:
+        if ev.cost >= best[2].cost or not best[2].feasible:
             best = (n1, n2, ev, prof)
-    return OptimisationResult(best[0], best[1], best[2].J, it, converged and best[2].feasible, best[2], history)
+    return OptimisationResult(best[0], best[1], best[2].J, it, converged and best[2].feasible, best[2], best[3], history)
 
 
-def optimise_scipy(start: tuple[float, float, float], m_start: float, model: OnboardModel, targets: Targets,
+def optimise_scipy(start: Start, m_start: float, model: OnboardModel, targets: Targets,
                    h1: float, h1p: float) -> OptimisationResult:
-    """Bounded quasi-Newton (L-BFGS-B) on the same J: the 'modern' mode."""
+    """Bounded quasi-Newton (L-BFGS-B) on the same cost: the 'modern' mode."""
     scale = np.array([10_000.0, 1.0])
-    lo = np.array([start[1], 0.0]) / scale
-    hi = np.array([targets.h1_max, 100.0]) / scale
+    lo1, hi1 = h1_bounds(start, targets)
+    bounds = [(lo1 / scale[0], hi1 / scale[0]), (0.0, targets.h1p_max)]
     cache: dict[tuple[float, float], Evaluation] = {}
 
     def cost(x):
         a, b = float(x[0] * scale[0]), float(x[1] * scale[1])
-        ev = evaluate(_build(start, targets, a, b), model, m_start, targets.q_max, targets.grid_points)
+        ev = evaluate(build_profile(start, targets, a, b), model, m_start, targets)
         cache[(a, b)] = ev
-        return -ev.J if ev.feasible else 1.0 - ev.J
+        return -ev.cost if ev.feasible else 1.0 - ev.cost
 
-    x0 = np.clip(np.array(_clip(start, targets, h1, h1p)) / scale, lo, hi)
-    res = optimize.minimize(cost, x0, method="L-BFGS-B", bounds=list(zip(lo, hi)),
-                            options={"maxiter": targets.max_iterations, "eps": 1e-4})
+    x0 = np.array(_clip(start, targets, h1, h1p)) / scale
+    x0 = np.array([min(max(x0[i], bounds[i][0]), bounds[i][1]) for i in range(2)])
+    res = optimize.minimize(cost, x0, method="L-BFGS-B", bounds=bounds,
+                            options={"maxiter": min(targets.max_iterations, 15), "eps": 1e-3, "ftol": 1e-6})
     a, b = float(res.x[0] * scale[0]), float(res.x[1] * scale[1])
-    ev = cache.get((a, b)) or evaluate(_build(start, targets, a, b), model, m_start, targets.q_max, targets.grid_points)
-    return OptimisationResult(a, b, ev.J, int(res.nit), bool(res.success) and ev.feasible, ev)
+    prof = build_profile(start, targets, a, b)
+    ev = cache.get((a, b)) or evaluate(prof, model, m_start, targets)
+    return OptimisationResult(a, b, ev.J, int(res.nit), bool(res.success) and ev.feasible, ev, prof)
 
 
 def optimise_terminal_slope(start: tuple[float, float], m_start: float, model: OnboardModel, targets: Targets,
                             hp_guess: float) -> tuple[float, Evaluation]:
-    """Free slope h*' of the single terminal segment maximising J (bounded scalar search)."""
+    """Free slope h*' of the single terminal segment maximising the cost (bounded scalar search)."""
     v0, h0 = start
 
     def ev_for(hp):
-        return evaluate(Profile.single(v0, h0, hp, targets.vf, targets.hf, targets.hpf), model, m_start,
-                        targets.q_max, targets.grid_points)
+        return evaluate(Profile.single(v0, h0, hp, targets.vf, targets.hf, targets.hpf), model, m_start, targets)
 
     hp_hi = max(4.0 * abs(targets.hf - h0) / max(targets.vf - v0, 1.0), 2.0 * abs(hp_guess), 1.0)
-    res = optimize.minimize_scalar(lambda hp: -ev_for(hp).J, bounds=(0.0, hp_hi), method="bounded",
-                                   options={"xatol": 1e-3})
+    res = optimize.minimize_scalar(lambda hp: -ev_for(hp).cost, bounds=(0.0, hp_hi), method="bounded",
+                                   options={"xatol": 1e-2})
     hp = float(res.x)
     return hp, ev_for(hp)

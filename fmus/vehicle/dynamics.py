@@ -19,8 +19,8 @@ class VehicleParams:
     """Vehicle, Earth and launch parameters (SI). Defaults: docs/vehicle.md."""
 
     thrust: float = 1_000_000.0 * LBF  # N, paper: 1,000,000 lb held constant
-    m0: float = 16_000.0 * SLUG  # kg, initial mass (project assumption)
-    isp: float = 430.0  # s, specific impulse (project assumption)
+    m0: float = 20_000.0 * SLUG  # kg, initial mass (project assumption, calibrated: docs/vehicle.md)
+    isp: float = 405.0  # s, specific impulse (project assumption, calibrated: docs/vehicle.md)
     burnout_mass_ratio: float = 0.02  # engine stops when m <= this * m0 (propellant exhausted)
     alpha: float = 2.0 * DEG  # rad, angle of attack held constant (paper: 2 deg baseline)
     wing_area: float = 2_000.0 * FT**2  # m^2, S_W (project assumption)

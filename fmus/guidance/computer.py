@@ -1,0 +1,247 @@
+"""The two-phase adaptive guidance computer ("Guidance": initial and terminal phases).
+
+Initial phase (fully adaptive): fly the current optimal two-segment profile with Eq. (17);
+whenever |h_a - h_des| > epsilon h_des, re-plan a new optimal profile from the current state
+and discard the old one; fly the q boundary between A and B (Eqs. 19-25). From h* on (terminal
+phase): one spline segment to the target with its slope h*' optimised, flown with the PD
+feedback of Eq. (26). Cutoff when V_i >= V_f.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from enum import IntEnum
+from typing import Callable, Optional
+
+from . import control, payload
+from .flight_model import OnboardModel
+from .spline import Profile
+
+
+class Phase(IntEnum):
+    INITIAL = 1
+    Q_BOUNDARY = 2
+    TERMINAL = 3
+    CUTOFF = 4
+
+
+class Event(IntEnum):
+    """Diagnostic codes of abnormal guidance events (the last one is an FMU output)."""
+
+    NONE = 0
+    INFEASIBLE_PROFILE = 1
+    ARCSINE_OUT_OF_RANGE = 2
+    OPTIMISER_NOT_CONVERGED = 3
+    NUMERICAL_FAILURE = 4
+
+
+@dataclass(frozen=True)
+class GuidanceSettings:
+    """Targets, limits and gains (SI). Defaults are the paper's values (Application)."""
+
+    v_final: float = 26_000.0 * 0.3048
+    h_final: float = 400_000.0 * 0.3048
+    hp_final: float = 0.0
+    v_junction: float = 5_500.0 * 0.3048  # V_1
+    h1_max: float = 200_000.0 * 0.3048
+    q_max: float = 575.0 * 47.880258980335845
+    epsilon: float = 0.01
+    h_star: float = 200_000.0 * 0.3048
+    k1: float = -5e-5 / 0.3048  # rad/m (paper: -5e-5 rad/ft)
+    k2: float = -0.175  # rad/s: per unit of h' = dh/dV_i, which is in s
+    step_h1: float = 5_000.0 * 0.3048
+    step_h1p: float = 5.0
+    tolerance: float = 1e-4
+    max_iterations: int = 60
+    theta_min: float = math.radians(-11.5)
+    theta_max: float = math.radians(74.5)
+    throttle_min: float = 0.3
+    mode: str = "scipy"  # "paper": SIGNUM steps (B3); "scipy": bounded L-BFGS-B (docs/guidance.md)
+    h1_guess: float = 160_000.0 * 0.3048
+    h1p_guess: float = 5.0
+    deviation_floor: float = 1_000.0 * 0.3048  # m: |h_a - h_des| below this never re-plans
+    replan_interval: float = 1.0  # s, minimum time between re-plans
+    grid_points: int = 101
+    gimbal_penalty: float = 0.5  # cost per rad of mean infeasible gimbal demand (docs/guidance.md)
+    centrifugal: bool = True  # on-board model with V^2/r in Eq. (14) (docs/guidance.md)
+
+    def validate(self) -> None:
+        for name, value in self.__dict__.items():
+            if isinstance(value, float) and not math.isfinite(value):
+                raise ValueError(f"{name} = {value!r} is not finite")
+        if self.mode not in ("paper", "scipy"):
+            raise ValueError(f"mode = {self.mode!r} must be 'paper' or 'scipy'")
+        if not self.v_final > self.v_junction > 0:
+            raise ValueError(f"need v_final > v_junction > 0, got {self.v_final!r}, {self.v_junction!r}")
+        if not self.theta_max > self.theta_min:
+            raise ValueError(f"theta_max = {self.theta_max!r} must exceed theta_min = {self.theta_min!r}")
+        if not 0.0 < self.throttle_min <= 1.0:
+            raise ValueError(f"throttle_min = {self.throttle_min!r} must be in (0, 1]")
+        for name in ("q_max", "epsilon", "h_final", "step_h1", "step_h1p", "tolerance"):
+            if getattr(self, name) <= 0:
+                raise ValueError(f"{name} = {getattr(self, name)!r} must be > 0")
+
+    def targets(self) -> payload.Targets:
+        return payload.Targets(self.v_junction, self.v_final, self.h_final, self.hp_final, self.q_max,
+                               self.h1_max, self.step_h1, self.step_h1p, self.tolerance,
+                               self.max_iterations, self.grid_points, self.theta_max, self.theta_min,
+                               self.gimbal_penalty)
+
+
+@dataclass(frozen=True)
+class Navigation:
+    """What the guidance reads each step (SI, rad)."""
+
+    t: float
+    h: float
+    v_i: float
+    gamma_i: float
+    v_e: float
+    gamma_e: float
+    mass: float
+    q: float
+    h_dot: float
+    v_dot: float
+
+
+@dataclass
+class Commands:
+    theta_t: float = 0.0
+    throttle: float = 1.0
+    phase: Phase = Phase.INITIAL
+    cutoff: bool = False
+    h_des: float = 0.0
+    hp_des: float = 0.0
+    h1: float = 0.0
+    h1p: float = 0.0
+    hstar_p: float = 0.0
+    replans: int = 0
+    J_predicted: float = 0.0
+    J_initial: float = 0.0
+    J_terminal: float = 0.0
+    events: int = 0
+    last_event: Event = Event.NONE
+
+
+@dataclass
+class GuidanceComputer:
+    """State machine of the guidance; :meth:`step` maps navigation to commands."""
+
+    model: OnboardModel
+    settings: GuidanceSettings = field(default_factory=GuidanceSettings)
+    log: Callable[[str], None] = lambda message: None
+
+    def __post_init__(self) -> None:
+        self.settings.validate()
+        self.profile: Optional[Profile] = None
+        self.cmd = Commands(theta_t=self.settings.theta_max)
+        self._v_b = math.nan
+        self._gamma_c = 0.0
+        self._last_plan_t = -math.inf
+        self._q_armed = True
+        self._holding = False
+        self.profiles: list[Profile] = []  # every profile generated, for the figures
+
+    # -- planning ---------------------------------------------------------------------
+    def _event(self, event: Event, message: str) -> None:
+        self.cmd.events += 1
+        self.cmd.last_event = event
+        self.log(f"guidance event {event.name}: {message}")
+
+    def plan(self, nav: Navigation, hp_now: float) -> bool:
+        """New optimal two-segment profile from the current state (initial phase)."""
+        s = self.settings
+        start = (nav.v_i, max(nav.h, 0.0), max(hp_now, 0.0))
+        optimise = payload.optimise_signum if s.mode == "paper" else payload.optimise_scipy
+        h1_0 = self.cmd.h1 if self.profile is not None else s.h1_guess
+        h1p_0 = self.cmd.h1p if self.profile is not None else s.h1p_guess
+        try:
+            res = optimise(start, nav.mass, self.model, s.targets(), max(h1_0, start[1]), h1p_0)
+        except (ValueError, ArithmeticError, FloatingPointError) as exc:
+            self._event(Event.NUMERICAL_FAILURE, f"re-plan at t={nav.t:.2f} s failed: {exc}")
+            return False
+        if not res.evaluation.feasible:
+            self._event(Event.INFEASIBLE_PROFILE, f"no feasible profile from V={nav.v_i:.1f} m/s, h={nav.h:.1f} m")
+            return False
+        if not res.converged:
+            self._event(Event.OPTIMISER_NOT_CONVERGED, f"optimiser stopped after {res.iterations} iterations")
+        self.profile = res.profile
+        self.profiles.append(self.profile)
+        self._v_b = res.evaluation.v_b
+        self.cmd.h1, self.cmd.h1p, self.cmd.J_predicted = res.h1, res.h1p, res.J
+        self._last_plan_t = nav.t
+        return True
+
+    def plan_terminal(self, nav: Navigation, hp_now: float) -> bool:
+        s = self.settings
+        try:
+            hp, ev = payload.optimise_terminal_slope((nav.v_i, nav.h), nav.mass, self.model, s.targets(), hp_now)
+        except (ValueError, ArithmeticError, FloatingPointError) as exc:
+            self._event(Event.NUMERICAL_FAILURE, f"terminal plan failed: {exc}")
+            return False
+        self.profile = Profile.single(nav.v_i, nav.h, hp, s.v_final, s.h_final, s.hp_final)
+        self.profiles.append(self.profile)
+        self.cmd.hstar_p, self.cmd.J_predicted, self.cmd.J_terminal = hp, ev.J, ev.J
+        return True
+
+    # -- one step ------------------------------------------------------------------------
+    def step(self, nav: Navigation) -> Commands:
+        s = self.settings
+        c = self.cmd
+        hp_now = nav.h_dot / nav.v_dot if nav.v_dot > 1e-6 else 0.0
+        if c.phase == Phase.CUTOFF:
+            return c
+        if nav.v_i >= s.v_final:
+            c.phase, c.cutoff, c.throttle = Phase.CUTOFF, True, 0.0
+            return c
+        if self.profile is None:
+            if not self.plan(nav, 0.0):
+                return c
+            c.J_initial = c.J_predicted
+        if c.phase in (Phase.INITIAL, Phase.Q_BOUNDARY) and nav.h >= s.h_star:
+            c.phase = Phase.TERMINAL
+            c.throttle = 1.0
+            self.plan_terminal(nav, hp_now)
+        if nav.q < 0.98 * s.q_max:
+            self._q_armed = True  # hysteresis: the boundary is entered once per crossing
+        if c.phase == Phase.INITIAL and nav.q >= s.q_max and self._q_armed:
+            c.phase = Phase.Q_BOUNDARY
+            self._q_armed = False
+            self._gamma_c = nav.gamma_i
+        thrust_max = self.model.thrust
+        if c.phase == Phase.Q_BOUNDARY:
+            cmd = control.q_boundary_command(self.model, nav.v_i, nav.mass, self._gamma_c, s.q_max, thrust_max)
+            leave = (not cmd.ok) or (nav.v_i >= self._v_b if math.isfinite(self._v_b) else nav.q < s.q_max)
+            if leave:
+                c.phase = Phase.INITIAL
+                c.throttle = 1.0
+                if self.plan(nav, hp_now):
+                    c.replans += 1
+            else:
+                c.throttle = min(1.0, max(s.throttle_min, cmd.thrust / thrust_max))
+                c.theta_t = min(s.theta_max, max(s.theta_min, cmd.theta_t))
+        if c.phase == Phase.INITIAL:
+            h_des = float(self.profile.h(nav.v_i))
+            if (abs(nav.h - h_des) > max(s.epsilon * h_des, s.deviation_floor)
+                    and nav.t - self._last_plan_t >= s.replan_interval):
+                if self.plan(nav, hp_now):
+                    c.replans += 1
+        if c.phase in (Phase.INITIAL, Phase.TERMINAL):
+            prof = self.profile
+            v = min(max(nav.v_i, prof.v_start), prof.v_end)
+            hp, hpp = float(prof.dh(v)), float(prof.d2h(v))
+            c.h_des, c.hp_des = float(prof.h(v)), hp
+            cmd = control.profile_command(self.model, nav.v_i, nav.h, hp, hpp, nav.mass, thrust_max * c.throttle)
+            if not cmd.ok or not math.isfinite(cmd.theta_t):
+                if not self._holding:  # one event per episode, not per step
+                    self._event(Event.ARCSINE_OUT_OF_RANGE,
+                                f"Eq. (17) has no solution at t={nav.t:.2f} s; holding the last command")
+                self._holding = True
+            else:
+                self._holding = False
+                theta = cmd.theta_t
+                if c.phase == Phase.TERMINAL:
+                    theta += control.pd_correction(s.k1, s.k2, nav.h, c.h_des, hp_now, hp)
+                c.theta_t = min(s.theta_max, max(s.theta_min, theta))
+            c.throttle = 1.0
+        return c

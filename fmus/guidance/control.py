@@ -1,0 +1,94 @@
+"""Gimbal and throttle commands for one guidance step (scalar, fast).
+
+- flight along a profile: theta_T and Vdot from Eqs. (17)-(18) solved together (Vddot neglected
+  as in the paper), the normal acceleration from Eq. (16);
+- flight along the q boundary: Eqs. (21)-(25) with gamma_i frozen at gamma_ic;
+- terminal PD correction, Eq. (26).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from ..vehicle import aero, atmosphere
+from .flight_model import OnboardModel
+
+
+@dataclass(frozen=True)
+class Command:
+    theta_t: float
+    vdot: float
+    thrust: float
+    ok: bool  # the arcsine/arccos arguments were inside [-1, 1] and Vdot > 0
+
+
+def _lift_drag(model: OnboardModel, h: float, ve: float) -> tuple[float, float]:
+    q = 0.5 * atmosphere.density(h, model.rho0, model.beta) * ve * ve
+    if ve <= 1e-9:
+        return 0.0, 0.0
+    mach = ve / atmosphere.speed_of_sound(h)
+    cl = model.cl_hypersonic if mach >= 5.0 else aero.lift_coefficient(mach, model.alpha, model.geometry)
+    return q * model.geometry.wing_area * cl, q * model.drag_area
+
+
+def _gravity(model: OnboardModel, h: float, v: float) -> tuple[float, float]:
+    r = model.r_earth + h
+    g = model.mu / (r * r)
+    return g, (g - v * v / r) if model.centrifugal else g
+
+
+def profile_command(model: OnboardModel, v: float, h: float, hp: float, hpp: float, m: float,
+                    thrust: float, iterations: int = 30) -> Command:
+    """theta_T and Vdot along the profile at (V_i, h): Eqs. (15)-(18)."""
+    g, g_n = _gravity(model, h, v)
+    vdot = thrust / m  # start from the thrust acceleration
+    theta = 0.0
+    ok = True
+    for _ in range(iterations):
+        sin_gi = max(-1.0, min(1.0, hp * vdot / v))  # Eq. (15)
+        gi = math.asin(sin_gi)
+        cg = math.cos(gi)
+        vh = v * cg - model.v_surface
+        vv = v * sin_gi
+        ve = math.hypot(vh, vv)
+        ge = math.atan2(vv, vh)
+        lift, drag = _lift_drag(model, h, ve)
+        normal = (hpp * vdot * vdot - hp * vdot * vdot / v) / max(cg, 1e-6)  # V gamma_dot, Eq. (16)
+        arg = (m * normal + m * g_n * cg - lift * math.cos(ge - gi) + drag * math.sin(ge - gi)) / thrust
+        ok = -1.0 <= arg <= 1.0
+        rel = math.asin(max(-1.0, min(1.0, arg)))
+        theta = rel + gi  # Eq. (17)
+        new = (thrust * math.cos(rel) - lift * math.sin(ge - gi) - drag * math.cos(ge - gi)) / m - g * sin_gi  # (18)
+        new = max(new, 1e-3)
+        if abs(new - vdot) <= 1e-9 * max(1.0, abs(vdot)):
+            vdot = new
+            break
+        vdot = 0.5 * (vdot + new)  # damped fixed point: Vdot enters through gamma_i
+    return Command(theta, vdot, thrust, ok and vdot > 1e-3)
+
+
+def q_boundary_command(model: OnboardModel, v: float, m: float, gamma_c: float, q_max: float,
+                       thrust_max: float) -> Command:
+    """theta_T and thrust on q = q_max with gamma_i = gamma_ic, Eqs. (20)-(25)."""
+    sg, cg = math.sin(gamma_c), math.cos(gamma_c)
+    vh = v * cg - model.v_surface
+    ve = math.hypot(vh, v * sg)
+    h = math.log(2.0 * q_max / (model.rho0 * ve * ve)) / model.beta  # Eq. (20)
+    rho = atmosphere.density(h, model.rho0, model.beta)
+    hp = -rho / (model.beta * q_max) * (vh * cg + v * sg * sg)  # Eq. (21)
+    if hp <= 1e-9:
+        return Command(math.nan, 0.0, 0.0, False)
+    vdot = v * sg / hp  # Eq. (22)
+    ge = math.asin(max(-1.0, min(1.0, v * sg / ve)))  # Eq. (23)
+    lift, drag = _lift_drag(model, h, ve)
+    g, g_n = _gravity(model, h, v)
+    dg = ge - gamma_c
+    x = m * vdot + drag * math.cos(dg) + lift * math.sin(dg) + m * g * sg  # Eq. (24): T cos(theta - gamma)
+    y = drag * math.sin(dg) - lift * math.cos(dg) + m * g_n * cg  # Eq. (25): T sin(theta - gamma)
+    thrust = math.hypot(x, y)
+    return Command(gamma_c + math.atan2(y, x), vdot, thrust, vdot > 0.0 and thrust <= thrust_max)
+
+
+def pd_correction(k1: float, k2: float, h: float, h_des: float, hp: float, hp_des: float) -> float:
+    """Delta theta_T = K1 (h_a - h_des) + K2 (h_a' - h_des'), Eq. (26); K1 in rad/m, K2 in rad/s."""
+    return k1 * (h - h_des) + k2 * (hp - hp_des)
