@@ -1,0 +1,200 @@
+"""What ``boostsim build`` builds: a registry of targets, rebuilt only when their inputs change.
+
+A :class:`Target` names its output file (inside the build folder), the files whose content
+decides whether it is up to date (``inputs``), the targets it needs first (``needs``) and a
+``make`` function. :func:`build` walks :data:`TARGETS` in dependency order; a target is skipped
+when its output exists and the hash of its inputs, of the outputs of the targets it needs and of
+its ``salt`` equals the one recorded in ``<build>/.boostsim-build.json`` by its last build (and the
+output still has the recorded hash). ``force=True`` rebuilds everything.
+
+Adding a target (e.g. a C guidance FMU and a second system)::
+
+    from boostsim.build_all import TARGETS, Target, files_under, ssp_target
+    TARGETS.append(Target("GuidanceC.fmu", inputs=lambda: files_under(ROOT / "fmus/guidance_c"),
+                          make=lambda out, deps: my_c_build(out)))
+    TARGETS.append(ssp_target("BoostAscentC.ssp", ROOT / "ssp/BoostAscentC.ssd",
+                              {"Guidance.fmu": "GuidanceC.fmu", "Vehicle.fmu": "Vehicle.fmu"}))
+
+``make(out_dir, deps)`` gets the build folder and ``{needed target name: its output path}`` and
+returns the path it wrote (normally ``out_dir / target.name``).
+"""
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import sys
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable, Iterable, Mapping, Optional, Sequence, Union
+
+PathLike = Union[str, os.PathLike]
+ROOT = Path(__file__).resolve().parent.parent
+STATE_FILE = ".boostsim-build.json"
+_SKIP_DIRS = {"__pycache__", ".pytest_cache", ".git"}
+_SKIP_SUFFIXES = (".pyc", ".pyo")
+
+
+@dataclass
+class Target:
+    """One build product ``<build>/<name>``."""
+
+    name: str
+    inputs: Callable[[], Iterable[Path]]  # files whose content decides whether to rebuild
+    make: Callable[[Path, dict[str, Path]], Path]
+    needs: Sequence[str] = ()
+    salt: str = ""  # e.g. tool versions: part of the hash
+    description: str = ""
+
+
+@dataclass
+class Outcome:
+    """What :func:`build` did for one target."""
+
+    name: str
+    path: Path
+    built: bool  # False: up to date, skipped
+    seconds: float = 0.0
+
+
+def files_under(*paths: PathLike) -> list[Path]:
+    """Every file under the given files/folders (sorted; caches and bytecode left out)."""
+    out: list[Path] = []
+    for p in map(Path, paths):
+        if p.is_file():
+            out.append(p)
+            continue
+        for dirpath, dirnames, filenames in os.walk(p):
+            dirnames[:] = sorted(d for d in dirnames if d not in _SKIP_DIRS)
+            out += [Path(dirpath) / f for f in sorted(filenames) if not f.endswith(_SKIP_SUFFIXES)]
+    return sorted(set(out))
+
+
+def _file_hash(path: Path) -> str:
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+def _python_salt() -> str:
+    """Interpreter and the packages baked into a Python FMU (their versions are recorded in it)."""
+    from importlib.metadata import PackageNotFoundError, version
+
+    parts = [sys.version.split()[0], sys.executable]
+    for pkg in ("pythonfmu", "numpy", "scipy"):
+        try:
+            parts.append(f"{pkg}={version(pkg)}")
+        except PackageNotFoundError:
+            parts.append(f"{pkg}=missing")
+    return " ".join(parts)
+
+
+def python_fmu_target(name: str, script: PathLike, package: PathLike = ROOT / "fmus",
+                      extra_inputs: Sequence[PathLike] = ()) -> Target:
+    """A pythonfmu adapter built with :func:`boostsim.build.build_python_fmu` (embeds ``package``)."""
+    script, package = Path(script), Path(package)
+
+    def make(out_dir: Path, deps: dict[str, Path]) -> Path:
+        from .build import build_python_fmu
+
+        path = build_python_fmu(script, out_dir)
+        if path.name != name:
+            raise RuntimeError(f"{script} built {path.name}, expected {name}")
+        return path
+
+    return Target(name, inputs=lambda: files_under(script, package, ROOT / "boostsim" / "build.py", *extra_inputs),
+                  make=make, salt=_python_salt(), description=f"FMU from {script.relative_to(ROOT) if script.is_relative_to(ROOT) else script}")
+
+
+def ssp_target(name: str, ssd: PathLike, fmus: Mapping[str, str]) -> Target:
+    """An ``.ssp`` from one ``.ssd`` (its folder's .ssv files are inputs) and FMU targets by source name."""
+    ssd = Path(ssd)
+
+    def make(out_dir: Path, deps: dict[str, Path]) -> Path:
+        from .ssp_package import package_ssp
+
+        return package_ssp(ssd, {src: deps[target] for src, target in fmus.items()}, out_dir / name)
+
+    return Target(name, inputs=lambda: [ssd, *sorted(ssd.parent.glob("*.ssv")), ROOT / "boostsim" / "ssp_package.py"],
+                  make=make, needs=tuple(dict.fromkeys(fmus.values())),
+                  description=f"SSP from {ssd.relative_to(ROOT) if ssd.is_relative_to(ROOT) else ssd}")
+
+
+#: everything ``boostsim build`` makes, in any order (dependencies are resolved by ``needs``)
+TARGETS: list[Target] = [
+    python_fmu_target("Vehicle.fmu", ROOT / "fmus" / "vehicle" / "vehicle_fmu.py"),
+    python_fmu_target("Guidance.fmu", ROOT / "fmus" / "guidance" / "guidance_fmu.py"),
+    ssp_target("BoostAscent.ssp", ROOT / "ssp" / "BoostAscent.ssd",
+               {"Guidance.fmu": "Guidance.fmu", "Vehicle.fmu": "Vehicle.fmu"}),
+]
+#: the system ``boostsim run`` flies when no SSP is given
+DEFAULT_SYSTEM = "BoostAscent.ssp"
+
+
+def _ordered(targets: Sequence[Target], wanted: Optional[Iterable[str]]) -> list[Target]:
+    by_name = {t.name: t for t in targets}
+    order: list[Target] = []
+    seen: set[str] = set()
+
+    def visit(name: str, chain: tuple[str, ...]) -> None:
+        if name in seen:
+            return
+        if name in chain:
+            raise ValueError(f"build targets form a cycle: {' -> '.join(chain + (name,))}")
+        if name not in by_name:
+            raise ValueError(f"unknown build target '{name}' (known: {', '.join(by_name)})")
+        for dep in by_name[name].needs:
+            visit(dep, chain + (name,))
+        seen.add(name)
+        order.append(by_name[name])
+
+    for name in (wanted if wanted is not None else by_name):
+        visit(name, ())
+    return order
+
+
+def _load_state(path: Path) -> dict:
+    try:
+        return json.loads(path.read_text())
+    except (OSError, ValueError):
+        return {}
+
+
+def build(out_dir: PathLike = "build", targets: Optional[Iterable[str]] = None, force: bool = False,
+          registry: Optional[Sequence[Target]] = None,
+          report: Optional[Callable[[Outcome], None]] = None) -> list[Outcome]:
+    """Build ``targets`` (default: all of ``registry``, default :data:`TARGETS`) into ``out_dir``."""
+    import time
+
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    state_path = out_dir / STATE_FILE
+    state = _load_state(state_path)
+    outcomes: list[Outcome] = []
+    outputs: dict[str, Path] = {}
+    for target in _ordered(list(registry if registry is not None else TARGETS), targets):
+        deps = {d: outputs[d] for d in target.needs}
+        h = hashlib.sha256(target.salt.encode())
+        for f in target.inputs():
+            f = Path(f)
+            h.update(str(f.resolve().relative_to(ROOT) if f.resolve().is_relative_to(ROOT) else f).encode())
+            h.update(_file_hash(f).encode() if f.is_file() else b"<missing>")
+        for d in sorted(deps):
+            h.update(d.encode() + _file_hash(deps[d]).encode())
+        key = h.hexdigest()
+        path = out_dir / target.name
+        rec = state.get(target.name, {})
+        if (not force and path.is_file() and rec.get("inputs") == key
+                and rec.get("output") == _file_hash(path)):
+            outcome = Outcome(target.name, path, False)
+        else:
+            t0 = time.perf_counter()
+            path = Path(target.make(out_dir, deps))
+            outcome = Outcome(target.name, path, True, time.perf_counter() - t0)
+            state[target.name] = {"inputs": key, "output": _file_hash(path)}
+            tmp = state_path.with_name(state_path.name + ".tmp")
+            tmp.write_text(json.dumps(state, indent=1, sort_keys=True) + "\n")
+            os.replace(tmp, state_path)
+        outputs[target.name] = outcome.path
+        outcomes.append(outcome)
+        if report is not None:
+            report(outcome)
+    return outcomes

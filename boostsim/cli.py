@@ -1,0 +1,193 @@
+"""``boostsim`` command line: build the FMUs and the SSP, validate, fly the ascent.
+
+::
+
+    boostsim build [--out build] [--force]
+    boostsim validate PATH                      # .ssp, .ssd or .fmu
+    boostsim run [SSP] [--step S] [--stop-time T] [--algorithm jacobi|gauss-seidel]
+                 [--set COMPONENT.VARIABLE=VALUE ...] [--out out] [--format csv|npz] [--no-progress]
+                 [--build-dir build] [--require-orbit]
+
+``boostsim run`` without SSP first builds what is missing or out of date (``boostsim build``) and
+then flies ``<build-dir>/BoostAscent.ssp``. It writes ``<out>/results.csv`` (or ``.npz``) and
+``<out>/summary.json`` (see :mod:`boostsim.mission`), also after a failed run (partial results).
+``--set`` values are in the FMU's (SI) unit.
+
+Exit codes: 0 success (``validate``: no problems; ``run``: the co-simulation completed, whether or
+not orbit was reached -- unless ``--require-orbit``), 1 failure (problems found, FMU error during
+the run, build failure, no orbit with ``--require-orbit``), 2 bad input (unknown option, missing
+file, malformed system, bad ``--set``), 130 interrupted. User mistakes give a one-line
+``error: ...`` message per problem, never a traceback.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+from typing import Any, Optional, Sequence
+
+EXIT_OK, EXIT_FAILED, EXIT_USAGE, EXIT_INTERRUPTED = 0, 1, 2, 130
+SYSTEM_SUFFIXES = (".ssp", ".ssd", ".fmu")
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str) -> None:  # one line instead of usage + message
+        self.exit(EXIT_USAGE, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
+def _parser() -> argparse.ArgumentParser:
+    p = _Parser(prog="boostsim", description="Co-simulation of an aero-assisted boost vehicle's ascent to orbit "
+                                             "(FMI 2.0 / SSP 1.0)")
+    sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    b = sub.add_parser("build", help="build the FMUs and the .ssp (skips what is up to date)")
+    b.add_argument("--out", default="build", help="build folder (default: build)")
+    b.add_argument("--force", action="store_true", help="rebuild everything")
+    v = sub.add_parser("validate", help="validate an .ssp/.ssd system or an .fmu")
+    v.add_argument("path")
+    r = sub.add_parser("run", help="simulate a system (default: build and fly build/BoostAscent.ssp)")
+    r.add_argument("ssp", nargs="?", help="the .ssp/.ssd to run (default: <build-dir>/BoostAscent.ssp, built first)")
+    r.add_argument("--step", type=float, help="macro step size [s] (default: the system's, 0.1)")
+    r.add_argument("--stop-time", type=float, help="stop time [s] (default: the system's, 400)")
+    r.add_argument("--algorithm", choices=["jacobi", "gauss-seidel"], help="master algorithm (default: the system's)")
+    r.add_argument("--set", dest="overrides", action="append", default=[], metavar="COMPONENT.VARIABLE=VALUE",
+                   help="override a parameter start value, in the FMU's SI unit (repeatable)")
+    r.add_argument("--out", default="out", help="folder for results and summary.json (default: out)")
+    r.add_argument("--format", dest="output_format", choices=["csv", "npz"], default="csv",
+                   help="results format (default: csv)")
+    r.add_argument("--no-progress", dest="progress", action="store_false", default=None,
+                   help="no progress bar (default: shown on a terminal)")
+    r.add_argument("--build-dir", default="build", help="where the default system is built (default: build)")
+    r.add_argument("--require-orbit", action="store_true", help="exit 1 unless the summary status is 'orbit'")
+    return p
+
+
+def _problems(exc: BaseException) -> list[str]:
+    """The individual problems of an orchestrator error, one line each."""
+    problems = getattr(exc, "problems", None)
+    if problems:
+        return [str(p) for p in problems]
+    lines = str(exc).splitlines()
+    items = [ln.strip()[2:] for ln in lines if ln.strip().startswith("- ")]
+    return items or [" ".join(ln.strip() for ln in lines)]
+
+
+def _error(exc: BaseException) -> None:
+    for p in _problems(exc):
+        print(f"error: {p}", file=sys.stderr)
+
+
+def _report_build(outcome: Any) -> None:
+    if outcome.built:
+        print(f"built {outcome.path} ({outcome.seconds:.1f} s)")
+    else:
+        print(f"up to date: {outcome.path}")
+
+
+def cmd_build(args: argparse.Namespace) -> int:
+    from .build import BuildError
+    from .build_all import build
+    from .ssp_package import PackageError
+
+    try:
+        build(args.out, force=args.force, report=_report_build)
+    except (BuildError, PackageError, OSError, ValueError) as e:
+        print(f"error: build failed: {e}", file=sys.stderr)
+        return EXIT_FAILED
+    return EXIT_OK
+
+
+def _check_path(path: Path) -> Optional[str]:
+    if not path.exists():
+        return f"{path}: file not found"
+    if path.is_file() and path.suffix.lower() not in SYSTEM_SUFFIXES:
+        return f"{path}: expected an .ssp, .ssd or .fmu file"
+    return None
+
+
+def cmd_validate(args: argparse.Namespace) -> int:
+    import orchestrator
+
+    path = Path(args.path)
+    bad = _check_path(path)
+    if bad:
+        print(f"error: {bad}", file=sys.stderr)
+        return EXIT_USAGE
+    problems = orchestrator.validate(path)
+    for problem in problems:
+        print(problem)
+    print(f"{path}: {'valid' if not problems else f'{len(problems)} problem(s)'}")
+    return EXIT_FAILED if problems else EXIT_OK
+
+
+def cmd_run(args: argparse.Namespace) -> int:
+    import orchestrator
+    from orchestrator import OrchestratorError
+
+    from . import mission
+
+    if args.ssp is None:
+        from .build import BuildError
+        from .build_all import DEFAULT_SYSTEM, build
+        from .ssp_package import PackageError
+
+        try:
+            build(args.build_dir, report=lambda o: o.built and _report_build(o))
+        except (BuildError, PackageError, OSError, ValueError) as e:
+            print(f"error: build failed: {e}", file=sys.stderr)
+            return EXIT_FAILED
+        path = Path(args.build_dir) / DEFAULT_SYSTEM
+    else:
+        path = Path(args.ssp)
+        bad = _check_path(path)
+        if bad or path.suffix.lower() == ".fmu":
+            print(f"error: {bad or f'{path}: run needs an .ssp or .ssd system'}", file=sys.stderr)
+            return EXIT_USAGE
+    out = Path(args.out)
+    try:
+        system = orchestrator.load(path)
+    except OrchestratorError as e:
+        _error(e)
+        return EXIT_USAGE
+    try:
+        params = mission.used_parameters(system, args.overrides)  # also validates --set
+        result = orchestrator.run(system, step=args.step, stop_time=args.stop_time, algorithm=args.algorithm,
+                                  overrides=args.overrides, out_dir=out, progress=args.progress,
+                                  output_format=args.output_format, output_name="results")
+    except OrchestratorError as e:
+        _error(e)
+        return EXIT_USAGE
+    finally:
+        system.close()
+    summary = mission.summarize(result, params.get("Vehicle.m0"), params)
+    summary_path = out / "summary.json"
+    out.mkdir(parents=True, exist_ok=True)
+    summary_path.write_text(json.dumps(summary, indent=2) + "\n")
+
+    from rich.console import Console
+
+    console = Console()
+    console.print(mission.table(summary, system.name))
+    if result.output_path is not None:
+        print(f"results: {result.output_path}")
+    print(f"summary: {summary_path}")
+    if not result.ok:
+        print(f"error: run {result.status}", file=sys.stderr)
+        return EXIT_FAILED
+    if args.require_orbit and summary["status"] != "orbit":
+        print(f"error: no orbit: {summary['status']}", file=sys.stderr)
+        return EXIT_FAILED
+    return EXIT_OK
+
+
+def main(argv: Optional[Sequence[str]] = None) -> int:
+    args = _parser().parse_args(argv)
+    try:
+        return {"build": cmd_build, "validate": cmd_validate, "run": cmd_run}[args.command](args)
+    except KeyboardInterrupt:
+        print("interrupted", file=sys.stderr)
+        return EXIT_INTERRUPTED
+
+
+if __name__ == "__main__":
+    sys.exit(main())

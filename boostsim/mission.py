@@ -1,0 +1,210 @@
+"""Mission summary of one BoostAscent run, in the paper's units (ft, ft/s, deg, psf, slug).
+
+:func:`summarize` reads the recorded signals of an :class:`orchestrator.RunResult` (columns
+``Component.variable``, SI units) and the parameter values the run used (:func:`used_parameters`:
+FMU start values, then the parameter sets, then the ``--set`` overrides, exactly as the orchestrator
+applies them).
+
+"The state at cutoff" is the first recorded row where ``Guidance.cutoff`` is true; without cutoff
+it is the last recorded row (and ``t_cutoff_s`` is None). Orbit criteria (paper, "Results"):
+stopped on ``Guidance.cutoff``, ``|h - h_f| <= 7000 ft``, ``|gamma_i| <= 1 deg``, perigee
+``> 300000 ft``.
+"""
+from __future__ import annotations
+
+import math
+from typing import Any, Mapping, Optional
+
+import numpy as np
+
+from fmus.common.units import DEG, FT, PSF, SLUG
+
+ALTITUDE_TOLERANCE_FT = 7000.0
+GAMMA_TOLERANCE_DEG = 1.0
+PERIGEE_MIN_FT = 300_000.0
+UNBOUND_APOGEE_M = 1e12  # Vehicle.fmu reports this apogee for an unbound (hyperbolic) orbit
+PHASE_Q_BOUNDARY = 2
+PHASE_TERMINAL = 3
+
+#: every key of the summary (in display order)
+KEYS = ("status", "t_cutoff_s", "h_cutoff_ft", "V_cutoff_fps", "gamma_i_cutoff_deg", "altitude_error_ft",
+        "payload_ratio", "apogee_ft", "perigee_ft", "q_max_psf", "q_boundary_dev_pct", "throttle_min", "replans",
+        "h1_initial_ft", "h1p_initial_s", "J_initial_predicted", "J_terminal_predicted", "steps", "wall_s",
+        "stop_reason", "reference", "criteria")
+
+
+def used_parameters(system: Any, overrides: Any = None) -> dict[str, Any]:
+    """``{"Component.variable": value}`` of every parameter as set in the run (SI).
+
+    FMU start values, overwritten by the parameter sets and then by ``overrides`` (raises
+    :class:`orchestrator.OrchestratorError` for a bad override, like the run would).
+    """
+    from orchestrator.overrides import start_values
+
+    values: dict[str, Any] = {}
+    for comp, md in system.model_descriptions.items():
+        for v in md.modelVariables:
+            if v.causality == "parameter" and v.start is not None:
+                conv = {"Real": float, "Integer": int, "Boolean": lambda s: str(s).lower() in ("true", "1")}
+                try:
+                    values[f"{comp}.{v.name}"] = conv.get(v.type, str)(v.start)
+                except ValueError:
+                    values[f"{comp}.{v.name}"] = v.start
+    for comp, name, value in start_values(system, overrides):
+        values[f"{comp}.{name}"] = value
+    return values
+
+
+def _num(x: Any) -> Optional[float]:
+    """JSON-friendly float (None for NaN/inf/missing)."""
+    if x is None:
+        return None
+    x = float(x)
+    return x if math.isfinite(x) else None
+
+
+def _first_line(status: str) -> str:
+    return status.splitlines()[0] if status else status
+
+
+def summarize(result: Any, m0_kg: Optional[float] = None, params: Optional[Mapping[str, Any]] = None) -> dict:
+    """Summary dict of a run (see the module docstring and :data:`KEYS`).
+
+    Args:
+        result: the :class:`orchestrator.RunResult`.
+        m0_kg: initial mass for ``payload_ratio`` (default ``params["Vehicle.m0"]``).
+        params: parameter values used (:func:`used_parameters`); ``Guidance.h_final`` and
+            ``Guidance.q_max`` are required for the altitude error and the q-boundary deviation.
+    """
+    params = dict(params or {})
+    if m0_kg is None:
+        m0_kg = params.get("Vehicle.m0")
+    h_f = params.get("Guidance.h_final")
+    q_lim = params.get("Guidance.q_max")
+    sig = result.signals
+    n = len(result.time)
+
+    def col(name: str) -> Optional[np.ndarray]:
+        a = sig.get(name)
+        return None if a is None or len(a) == 0 else np.asarray(a)
+
+    cutoff_col = col("Guidance.cutoff")
+    cut_rows = np.flatnonzero(cutoff_col) if cutoff_col is not None else np.array([], dtype=int)
+    cut = cut_rows.size > 0
+    i = int(cut_rows[0]) if cut else n - 1  # the state at cutoff (or the last one recorded)
+
+    def at(name: str, row: int = i, scale: float = 1.0) -> Optional[float]:
+        a = col(name)
+        return None if a is None or row < 0 else _num(a[row] / scale)
+
+    h = at("Vehicle.h")
+    gamma_deg = at("Vehicle.gamma_i", scale=DEG)
+    perigee = at("Vehicle.perigee", scale=FT)
+    apogee_m = at("Vehicle.apogee")
+    m = at("Vehicle.m")
+    q = col("Vehicle.q")
+    phase = col("Guidance.phase")
+    throttle = col("Guidance.throttle")
+    alt_err = None if h is None or h_f is None else (h - h_f) / FT
+
+    q_dev = None
+    if q is not None and phase is not None and q_lim:
+        on = phase == PHASE_Q_BOUNDARY
+        if on.any():
+            q_dev = float(np.max(np.abs(q[on] - q_lim)) / q_lim * 100.0)
+    thr_min = None
+    if throttle is not None:
+        flying = ~cutoff_col.astype(bool) if cutoff_col is not None else np.ones(len(throttle), bool)
+        if flying.any():
+            thr_min = float(np.min(throttle[flying]))
+    reached_terminal = phase is not None and bool((phase[: i + 1] >= PHASE_TERMINAL).any())
+
+    stopped_on_cutoff = result.stop_reason.startswith("stop condition Guidance.cutoff")
+    criteria = {
+        "stopped_on_cutoff": {"value": stopped_on_cutoff, "ok": stopped_on_cutoff},
+        "altitude_error_ft": {"value": alt_err, "limit": ALTITUDE_TOLERANCE_FT,
+                              "ok": alt_err is not None and abs(alt_err) <= ALTITUDE_TOLERANCE_FT},
+        "gamma_i_deg": {"value": gamma_deg, "limit": GAMMA_TOLERANCE_DEG,
+                        "ok": gamma_deg is not None and abs(gamma_deg) <= GAMMA_TOLERANCE_DEG},
+        "perigee_ft": {"value": perigee, "min": PERIGEE_MIN_FT,
+                       "ok": perigee is not None and perigee > PERIGEE_MIN_FT},
+    }
+    if result.status != "ok":
+        status = _first_line(result.status)
+    elif not stopped_on_cutoff:
+        status = f"failed: no cutoff ({result.stop_reason})"
+    else:
+        why = []
+        if not criteria["altitude_error_ft"]["ok"]:
+            why.append(f"|altitude error| {abs(alt_err or math.nan):.0f} ft > {ALTITUDE_TOLERANCE_FT:.0f} ft")
+        if not criteria["gamma_i_deg"]["ok"]:
+            why.append(f"|gamma_i| {abs(gamma_deg or math.nan):.3f} deg > {GAMMA_TOLERANCE_DEG:g} deg")
+        if not criteria["perigee_ft"]["ok"]:
+            why.append(f"perigee {perigee if perigee is not None else math.nan:.0f} ft <= {PERIGEE_MIN_FT:.0f} ft")
+        status = "orbit" if not why else "failed: " + "; ".join(why)
+
+    return {
+        "status": status,
+        "t_cutoff_s": _num(result.time[i]) if cut else None,
+        "h_cutoff_ft": None if h is None else h / FT,
+        "V_cutoff_fps": at("Vehicle.V_i", scale=FT),
+        "gamma_i_cutoff_deg": gamma_deg,
+        "altitude_error_ft": alt_err,
+        "payload_ratio": None if m is None or not m0_kg else m / m0_kg,
+        "apogee_ft": None if apogee_m is None or apogee_m >= UNBOUND_APOGEE_M else apogee_m / FT,
+        "perigee_ft": perigee,
+        "q_max_psf": None if q is None else _num(np.max(q) / PSF),
+        "q_boundary_dev_pct": q_dev,
+        "throttle_min": thr_min,
+        "replans": None if col("Guidance.replans") is None else int(col("Guidance.replans")[i]),
+        "h1_initial_ft": at("Guidance.h1", 0, FT),
+        "h1p_initial_s": at("Guidance.h1p", 0),
+        "J_initial_predicted": at("Guidance.J_initial"),
+        "J_terminal_predicted": at("Guidance.J_terminal") if reached_terminal else None,
+        "steps": int(result.steps),
+        "wall_s": float(result.wall_s),
+        "stop_reason": result.stop_reason,
+        "reference": {"m0_slug": None if not m0_kg else m0_kg / SLUG,
+                      "h_final_ft": None if h_f is None else h_f / FT,
+                      "q_max_limit_psf": None if q_lim is None else q_lim / PSF,
+                      "run_status": result.status},
+        "criteria": criteria,
+    }
+
+
+#: label, unit and format of the keys shown in the table
+_ROWS = {
+    "t_cutoff_s": ("cutoff time", "s", "{:.1f}"),
+    "h_cutoff_ft": ("altitude at cutoff (or end)", "ft", "{:,.0f}"),
+    "V_cutoff_fps": ("inertial speed at cutoff (or end)", "ft/s", "{:,.1f}"),
+    "gamma_i_cutoff_deg": ("inertial flight-path angle", "deg", "{:.3f}"),
+    "altitude_error_ft": ("altitude error h - h_f", "ft", "{:,.0f}"),
+    "payload_ratio": ("m / m0 at cutoff (or end)", "", "{:.4f}"),
+    "apogee_ft": ("apogee altitude", "ft", "{:,.0f}"),
+    "perigee_ft": ("perigee altitude", "ft", "{:,.0f}"),
+    "q_max_psf": ("max dynamic pressure", "psf", "{:.1f}"),
+    "q_boundary_dev_pct": ("max |q - q_max| on the q boundary", "%", "{:.2f}"),
+    "throttle_min": ("min throttle", "", "{:.3f}"),
+    "replans": ("re-plans", "", "{}"),
+    "h1_initial_ft": ("initial h_1", "ft", "{:,.0f}"),
+    "h1p_initial_s": ("initial h_1'", "s", "{:.3f}"),
+    "J_initial_predicted": ("J predicted at t = 0", "", "{:.4f}"),
+    "J_terminal_predicted": ("J predicted at h*", "", "{:.4f}"),
+    "steps": ("macro steps", "", "{}"),
+    "wall_s": ("wall time", "s", "{:.2f}"),
+    "stop_reason": ("stop reason", "", "{}"),
+}
+
+
+def table(summary: Mapping[str, Any], title: str = "BoostAscent") -> Any:
+    """A ``rich.table.Table`` of the summary."""
+    from rich.table import Table
+
+    t = Table(title=f"{title}: {summary['status']}", title_justify="left")
+    t.add_column("quantity")
+    t.add_column("value", justify="right")
+    t.add_column("unit")
+    for key, (label, unit, fmt) in _ROWS.items():
+        value = summary.get(key)
+        t.add_row(label, "-" if value is None else fmt.format(value), unit)
+    return t
