@@ -153,10 +153,14 @@ class GuidanceComputer:
         s = self.settings
         start = (nav.v_i, max(nav.h, 0.0), max(hp_now, 0.0))
         optimise = payload.optimise_signum if s.mode == "paper" else payload.optimise_scipy
-        h1_0 = self.cmd.h1 if self.profile is not None else s.h1_guess
-        h1p_0 = self.cmd.h1p if self.profile is not None else s.h1p_guess
+        targets = s.targets()
+        self._last_plan_t = nav.t  # also after a failure: retry no sooner than replan_interval
+        candidates = [(s.h1_guess, s.h1p_guess), (0.5 * (start[1] + s.h1_max), start[2])]
+        if self.profile is not None:
+            candidates.insert(0, (self.cmd.h1, self.cmd.h1p))
         try:
-            res = optimise(start, nav.mass, self.model, s.targets(), max(h1_0, start[1]), h1p_0)
+            h1_0, h1p_0 = payload.best_start(start, nav.mass, self.model, targets, candidates)
+            res = optimise(start, nav.mass, self.model, targets, h1_0, h1p_0)
         except (ValueError, ArithmeticError, FloatingPointError) as exc:
             self._event(Event.NUMERICAL_FAILURE, f"re-plan at t={nav.t:.2f} s failed: {exc}")
             return False

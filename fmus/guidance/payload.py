@@ -151,6 +151,10 @@ def evaluate(profile: Profile, model: OnboardModel, m_start: float, targets: Tar
         excess = np.maximum(dyn.theta_t - targets.theta_max, 0.0) + np.maximum(targets.theta_min - dyn.theta_t, 0.0)
         excess = np.where(on_ab, 0.0, np.where(dyn.feasible, excess, 1.0))
         penalty = targets.gimbal_penalty * float(np.trapezoid(excess, v) / (v[-1] - v[0]))
+    # points with no quasi-steady solution at all (e.g. a profile that would need gamma_i > 90
+    # deg): a graded cost, so that an optimiser started there finds its way out
+    infeasible = ~(feasible_pt | on_ab)
+    penalty += float(np.count_nonzero(infeasible)) / v.size
     return Evaluation(J, penalty, feasible, v, h, vdot, mass, thrust, q, on_ab, v_a, v_b, g_c)
 
 
@@ -239,6 +243,17 @@ def _penalty_gradient(start, m_start, model, targets, h1, h1p, base: Evaluation)
     return (e1.penalty - base.penalty) / d1, (e2.penalty - base.penalty) / d2
 
 
+def best_start(start: Start, m_start: float, model: OnboardModel, targets: Targets,
+               candidates: list[tuple[float, float]]) -> tuple[float, float]:
+    """The candidate (h_1, h_1') with the highest cost: warm starts can be infeasible."""
+    scored = []
+    for h1, h1p in candidates:
+        h1, h1p = _clip(start, targets, h1, h1p)
+        scored.append((evaluate(build_profile(start, targets, h1, h1p), model, m_start, targets).cost, h1, h1p))
+    _, h1, h1p = max(scored)
+    return h1, h1p
+
+
 def optimise_signum(start: Start, m_start: float, model: OnboardModel, targets: Targets,
                     h1: float, h1p: float) -> OptimisationResult:
     """The paper's SIGNUM gradient steps, Eq. (B3), with h_1' >= 0 and h_1 <= h_1max.
@@ -284,7 +299,7 @@ def optimise_scipy(start: Start, m_start: float, model: OnboardModel, targets: T
         a, b = float(x[0] * scale[0]), float(x[1] * scale[1])
         ev = evaluate(build_profile(start, targets, a, b), model, m_start, targets)
         cache[(a, b)] = ev
-        return -ev.cost if ev.feasible else 1.0 - ev.cost
+        return -ev.cost
 
     x0 = np.array(_clip(start, targets, h1, h1p)) / scale
     x0 = np.array([min(max(x0[i], bounds[i][0]), bounds[i][1]) for i in range(2)])
