@@ -117,7 +117,7 @@ def summarize(result: Any, m0_kg: Optional[float] = None, params: Optional[Mappi
         flying = ~cutoff_col.astype(bool) if cutoff_col is not None else np.ones(len(throttle), bool)
         if flying.any():
             thr_min = float(np.min(throttle[flying]))
-    reached_terminal = phase is not None and bool((phase[: i + 1] >= PHASE_TERMINAL).any())
+    reached_terminal = phase is not None and bool((phase[: i + 1] == PHASE_TERMINAL).any())
 
     stopped_on_cutoff = result.stop_reason.startswith("stop condition Guidance.cutoff")
     criteria = {
