@@ -167,9 +167,11 @@ class Vehicle:
         g_acc = earth.gravity_acceleration(r, p.mu)
         burning = m > p.burnout_mass_ratio * p.m0
         thrust = p.thrust * throttle if burning else 0.0
-        xb, _, zb = earth.body_axes(r, v)
+        xb, yb, zb = earth.body_axes(r, v)
         # thrust at gimbal angle theta_T above the local horizontal of the trajectory plane
         horizontal = earth.cross(earth.cross(r_hat, xb), r_hat)
+        if earth.norm(horizontal) <= 1e-12:  # x_b vertical: the trajectory plane's horizontal
+            horizontal = earth.cross(r_hat, yb)
         horizontal = earth.unit(horizontal)
         ct, st = math.cos(theta_t), math.sin(theta_t)
         f = [thrust * (ct * horizontal[i] + st * r_hat[i]) for i in range(3)]

@@ -87,9 +87,17 @@ def body_axes(r: Sequence[float], v: Sequence[float]) -> tuple[Vec, Vec, Vec]:
 
     x_b along the inertial velocity, z_b normal to it in the trajectory plane (r, v) pointing
     towards the Earth, y_b completing the right-handed set (the right wing for eastward flight).
+    Where the trajectory plane is undefined (v = 0 or v parallel to r: at rest or in vertical
+    flight without Earth rotation) the plane of r and the local east is used, and x_b = up if v = 0.
     """
-    xb = unit(v)
-    n = unit(cross(r, v))  # trajectory-plane normal
+    rv = cross(r, v)
+    if norm(rv) > 1e-14 * norm(r) * norm(v):
+        xb = unit(v)
+        n = unit(rv)  # trajectory-plane normal
+    else:
+        east = cross((0.0, 0.0, 1.0), r)
+        n = unit(cross(r, east if norm(east) > 0.0 else (0.0, 1.0, 0.0)))
+        xb = unit(v) if norm(v) > 0.0 else unit(r)
     zb = cross(n, xb)
     yb = cross(zb, xb)
     return xb, yb, zb
