@@ -30,7 +30,7 @@ PHASE_TERMINAL = 3
 KEYS = ("status", "t_cutoff_s", "h_cutoff_ft", "V_cutoff_fps", "gamma_i_cutoff_deg", "altitude_error_ft",
         "payload_ratio", "apogee_ft", "perigee_ft", "q_max_psf", "q_boundary_dev_pct", "throttle_min", "replans",
         "h1_initial_ft", "h1p_initial_s", "J_initial_predicted", "J_terminal_predicted", "steps", "wall_s",
-        "stop_reason", "reference", "criteria")
+        "fmu_time_s", "stop_reason", "reference", "criteria")
 
 
 def used_parameters(system: Any, overrides: Any = None) -> dict[str, Any]:
@@ -163,6 +163,7 @@ def summarize(result: Any, m0_kg: Optional[float] = None, params: Optional[Mappi
         "J_terminal_predicted": at("Guidance.J_terminal") if reached_terminal else None,
         "steps": int(result.steps),
         "wall_s": float(result.wall_s),
+        "fmu_time_s": float(result.fmu_time_s),
         "stop_reason": result.stop_reason,
         "reference": {"m0_slug": None if not m0_kg else m0_kg / SLUG,
                       "h_final_ft": None if h_f is None else h_f / FT,

@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import csv
+import importlib.util
 import json
 import math
 import os
@@ -24,8 +25,9 @@ from orchestrator.ssp import parse_xml, schema_problems
 ROOT = Path(__file__).resolve().parent.parent
 SSP_DIR = ROOT / "ssp"
 SSD = SSP_DIR / "BoostAscent.ssd"
-sys.path.insert(0, str(SSP_DIR))
-import generate  # noqa: E402  (ssp/generate.py)
+_spec = importlib.util.spec_from_file_location("boostsim_ssp_generate", SSP_DIR / "generate.py")
+generate = importlib.util.module_from_spec(_spec)  # ssp/generate.py
+_spec.loader.exec_module(generate)
 
 FT, PSF = 0.3048, 4.4482216152605 / 0.3048**2
 NAVIGATION = ("h", "V_i", "gamma_i", "V_e", "gamma_e", "m", "q", "h_dot", "V_i_dot")
@@ -106,8 +108,10 @@ def test_parameter_sets_match_the_python_defaults(ssp: Path):
             seen.add((comp, name))
         for comp, md in system.model_descriptions.items():  # every parameter has a value in a set
             params = {v.name for v in md.modelVariables if v.causality == "parameter"}
-            assert params == {n for c, n in seen if c == comp}, comp
-    assert generate.drift() == []
+            missing, extra = params - {n for c, n in seen if c == comp}, {n for c, n in seen if c == comp} - params
+            assert not missing and not extra, f"{comp}: parameters without a set {sorted(missing)}, " \
+                f"set values without a parameter {sorted(extra)}: run python ssp/generate.py"
+    assert generate.drift() == [], "run python ssp/generate.py"
 
 
 def test_ssv_values_with_a_unit_are_converted_to_the_fmu_unit(ssp: Path):
@@ -195,6 +199,16 @@ def test_validate_exit_codes(tmp_path: Path, build_dir: Path, ssp: Path, capsys)
     assert "qq" in out and "1 problem" in out
     assert main(["validate", str(tmp_path / "nothere.ssp")]) == 2
     assert "nothere.ssp" in capsys.readouterr().err
+
+
+def test_cli_build_is_incremental_and_plain_run_uses_it(tmp_path: Path, build_dir: Path, capsys):
+    assert main(["build", "--out", str(build_dir)]) == 0
+    out = capsys.readouterr().out
+    assert out.count("up to date") == 3 and "built" not in out
+    assert main(["run", "--build-dir", str(build_dir), "--stop-time", "0.5", "--out", str(tmp_path),
+                 "--no-progress"]) == 0
+    out = capsys.readouterr().out
+    assert "built" not in out and (tmp_path / "results.csv").is_file() and (tmp_path / "summary.json").is_file()
 
 
 def read_csv(path: Path) -> tuple[list[str], np.ndarray]:
