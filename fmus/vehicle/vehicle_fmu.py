@@ -103,6 +103,7 @@ class Vehicle(FmuAdapter):
         self.declare("throttle", "input", "Throttle command, fraction of full thrust", unit="1",
                      minimum=0.0, maximum=1.0, setter=self._set_throttle)
         self.model = VehicleModel(defaults)
+        self._initialized = False  # set by exit_initialization_mode: alpha then goes to the model
         self.obs: Observation = self.model.observe()
         for name, (attr, unit, disp, desc) in OUTPUTS.items():
             self.declare(name, "output", desc, unit=unit, display_unit=disp, initial="calculated",
@@ -124,7 +125,7 @@ class Vehicle(FmuAdapter):
 
     def _set_alpha(self, value):
         self.alpha = self.check_finite("alpha", value)
-        if self.model.t > 0.0:
+        if self._initialized:  # (before: exit_initialization_mode passes it with the parameters)
             self.model.set_alpha(self.alpha)
 
     def _set_theta(self, value):
@@ -161,6 +162,7 @@ class Vehicle(FmuAdapter):
             raise
         self.model.set_params(params)
         self.obs = self.model.observe()
+        self._initialized = True
 
     def do_step(self, current_time, step_size):
         self.model.step(step_size, self.theta_T, self.throttle)
