@@ -39,12 +39,16 @@ def _gravity(model: OnboardModel, h: float, v: float) -> tuple[float, float]:
 
 def profile_command(model: OnboardModel, v: float, h: float, hp: float, hpp: float, m: float,
                     thrust: float, iterations: int = 30) -> Command:
-    """theta_T and Vdot along the profile at (V_i, h): Eqs. (15)-(18)."""
+    """theta_T and Vdot along the profile at (V_i, h): Eqs. (15)-(18).
+
+    Vdot is the root of r(Vdot) = F(Vdot) - Vdot, F the right-hand side of Eq. (18) with theta_T
+    from Eq. (17): secant steps from the thrust acceleration, regula falsi (Illinois) on
+    [1e-3, min(3 T/m, V/|h'|)] where they do not converge (the same solve as
+    flight_model.quasi_steady; a damped fixed point cycles where h'' makes dF/dVdot < -1).
+    """
     g, g_n = _gravity(model, h, v)
-    vdot = thrust / m  # start from the thrust acceleration
-    theta = 0.0
-    ok = True
-    for _ in range(iterations):
+
+    def residual(vdot: float) -> tuple[float, float, bool]:
         sin_gi = max(-1.0, min(1.0, hp * vdot / v))  # Eq. (15)
         gi = math.asin(sin_gi)
         cg = math.cos(gi)
@@ -55,16 +59,47 @@ def profile_command(model: OnboardModel, v: float, h: float, hp: float, hpp: flo
         lift, drag = _lift_drag(model, h, ve)
         normal = (hpp * vdot * vdot - hp * vdot * vdot / v) / max(cg, 1e-6)  # V gamma_dot, Eq. (16)
         arg = (m * normal + m * g_n * cg - lift * math.cos(ge - gi) + drag * math.sin(ge - gi)) / thrust
-        ok = -1.0 <= arg <= 1.0
         rel = math.asin(max(-1.0, min(1.0, arg)))
-        theta = rel + gi  # Eq. (17)
         new = (thrust * math.cos(rel) - lift * math.sin(ge - gi) - drag * math.cos(ge - gi)) / m - g * sin_gi  # (18)
-        new = max(new, 1e-3)
-        if abs(new - vdot) <= 1e-9 * max(1.0, abs(vdot)):
-            vdot = new
-            break
-        vdot = 0.5 * (vdot + new)  # damped fixed point: Vdot enters through gamma_i
-    return Command(theta, vdot, thrust, ok and vdot > 1e-3)
+        return new - vdot, rel + gi, -1.0 <= arg <= 1.0  # theta_T of Eq. (17)
+
+    def done(r: float, a: float) -> bool:
+        return abs(r) <= 1e-9 * max(1.0, abs(a))
+
+    lo = 1e-3
+    hi = max(min(3.0 * thrust / m, (1.0 - 1e-9) * v / max(abs(hp), 1e-12)), lo)
+    a0 = min(max(thrust / m, lo), hi)
+    r0, theta, ok = residual(a0)
+    a = a0
+    if not done(r0, a0):
+        a = min(max(a0 + r0, lo), hi)
+        for _ in range(iterations):
+            r, theta, ok = residual(a)
+            if done(r, a) or r == r0:
+                break
+            a0, r0, a = a, r, min(max(a - r * (a - a0) / (r - r0), lo), hi)
+        else:
+            r = math.inf
+        if not done(r, a):  # bracketing fallback (Illinois)
+            r_lo, r_hi = residual(lo)[0], residual(hi)[0]
+            r = math.inf
+            if r_lo * r_hi <= 0.0:
+                side = 0
+                for _ in range(2 * iterations):
+                    a = (lo * r_hi - hi * r_lo) / (r_hi - r_lo) if r_hi != r_lo else 0.5 * (lo + hi)
+                    r, theta, ok = residual(a)
+                    if done(r, a):
+                        break
+                    if (r > 0.0) == (r_lo > 0.0):
+                        lo, r_lo = a, r
+                        r_hi = 0.5 * r_hi if side > 0 else r_hi
+                        side = 1
+                    else:
+                        hi, r_hi = a, r
+                        r_lo = 0.5 * r_lo if side < 0 else r_lo
+                        side = -1
+            ok = ok and abs(r) <= 1e-6 * max(1.0, abs(a)) + 1e-3
+    return Command(theta, a, thrust, ok and a > 1e-3)
 
 
 def q_boundary_command(model: OnboardModel, v: float, m: float, gamma_c: float, q_max: float,

@@ -1,0 +1,316 @@
+"""Unit tests of the guidance law: spline (Eqs. 8-12, B25-B32), on-board model (Eqs. 13-16,
+20-25), control (Eqs. 17-18, 26), payload (Eqs. B2-B4) and the guidance computer.
+
+The tests check mathematical properties (identities, balances, derivatives against finite
+differences) rather than particular numbers, so that tuning of the optimiser and the penalty
+does not break them. Paper comparisons (h_1, h_1', J at t = 0) are printed, only loosely
+asserted: run ``pytest -s -k t0`` to see them.
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+
+from fmus.common.units import FT
+from fmus.guidance import control, payload
+from fmus.guidance.computer import Event, GuidanceComputer, GuidanceSettings, Navigation, Phase
+from fmus.guidance.flight_model import (OnboardModel, _balance, q_boundary_altitude, q_boundary_flight,
+                                        quasi_steady, v_surface)
+from fmus.guidance.spline import Profile, Segment
+from fmus.vehicle import aero
+from fmus.vehicle.dynamics import VehicleParams
+
+
+# ---------------------------------------------------------------------------------------------
+# helpers
+# ---------------------------------------------------------------------------------------------
+def onboard_model(params: VehicleParams | None = None, **changes) -> OnboardModel:
+    """The on-board model exactly as Guidance.fmu builds it from the vehicle parameters."""
+    p = params or VehicleParams()
+    model = OnboardModel(p.thrust, p.m0, p.isp, p.g0, p.alpha, p.geometry(),
+                         aero.drag_area(p.m0, p.drag_c1, p.drag_c2), p.rho0, p.beta, p.mu, p.r_earth,
+                         v_surface(p.omega, p.r_earth, p.latitude0))
+    return dataclasses.replace(model, **changes) if changes else model
+
+
+@pytest.fixture(scope="module")
+def model() -> OnboardModel:
+    return onboard_model()
+
+
+def pad_navigation(model: OnboardModel, **changes) -> Navigation:
+    """On the pad: V_i = V_0 (Earth's rotation), at rest relative to the Earth."""
+    nav = Navigation(t=0.0, h=0.0, v_i=model.v_surface, gamma_i=0.0, v_e=0.0, gamma_e=math.pi / 2,
+                     mass=model.m0, q=0.0, h_dot=0.0, v_dot=0.0)
+    return dataclasses.replace(nav, **changes)
+
+
+#: a two-segment profile in the paper's shape (SI): V_0 -> V_1 = 5500 ft/s -> V_f = 26000 ft/s
+V0, V1, VF = 1520.0 * FT, 5500.0 * FT, 26000.0 * FT
+H1, H1P, HF = 160_000.0 * FT, 12.0, 400_000.0 * FT
+
+
+def paper_profile(h1: float = H1, h1p: float = H1P, h0: float = 0.0, hp0: float = 0.0) -> Profile:
+    return Profile.two_segment(V0, h0, hp0, V1, h1, h1p, VF, HF, 0.0)
+
+
+# ---------------------------------------------------------------------------------------------
+# spline, Eqs. (8)-(12) and B25-B32
+# ---------------------------------------------------------------------------------------------
+SEGMENTS = [
+    Segment(V0, 0.0, 0.0, V1, H1, H1P),  # segment 1 of the paper
+    Segment(V1, H1, H1P, VF, HF, 0.0),  # segment 2
+    Segment(1000.0, 5_000.0, 30.0, 4_000.0, 40_000.0, -3.0),  # arbitrary, negative end slope
+    Segment(-50.0, -20.0, 2.0, 50.0, 300.0, 0.5),
+]
+
+
+@pytest.mark.parametrize("seg", SEGMENTS)
+def test_segment_end_conditions(seg: Segment) -> None:
+    assert seg.h(seg.v0) == pytest.approx(seg.h0, abs=1e-9 * max(1.0, abs(seg.hf)))
+    assert seg.h(seg.vf) == pytest.approx(seg.hf, rel=1e-12, abs=1e-9)
+    assert seg.dh(seg.v0) == pytest.approx(seg.hp0, rel=1e-12, abs=1e-12)
+    assert seg.dh(seg.vf) == pytest.approx(seg.hpf, rel=1e-12, abs=1e-12)
+
+
+@pytest.mark.parametrize("seg", SEGMENTS)
+def test_coefficients_eqs_9_12_reproduce_hermite_form(seg: Segment) -> None:
+    """h = a + b x + c x^2 + d x^3, x = V - V_0 (Eq. 8) with a, b, c, d of Eqs. (9)-(12)."""
+    a, b, c, d = seg.coefficients
+    w = seg.vf - seg.v0
+    # Eqs. (9)-(12) written out independently of the implementation
+    assert a == seg.h0 and b == seg.hp0
+    assert c == pytest.approx((3 * (seg.hf - seg.h0) - w * (2 * seg.hp0 + seg.hpf)) / w**2, rel=1e-14)
+    assert d == pytest.approx((w * (seg.hpf + seg.hp0) - 2 * (seg.hf - seg.h0)) / w**3, rel=1e-14)
+    v = np.linspace(seg.v0, seg.vf, 41)
+    x = v - seg.v0
+    scale = max(abs(seg.h0), abs(seg.hf), abs(seg.hp0 * w), abs(seg.hpf * w))
+    np.testing.assert_allclose(seg.h(v), a + b * x + c * x**2 + d * x**3, rtol=0, atol=1e-10 * scale)
+    np.testing.assert_allclose(seg.dh(v), b + 2 * c * x + 3 * d * x**2, rtol=0, atol=1e-10 * scale / w)
+    np.testing.assert_allclose(seg.d2h(v), 2 * c + 6 * d * x, rtol=0, atol=1e-10 * scale / w**2)
+
+
+@pytest.mark.parametrize("seg", SEGMENTS)
+def test_derivatives_against_central_differences(seg: Segment) -> None:
+    w = seg.vf - seg.v0
+    v = np.linspace(seg.v0 + 0.01 * w, seg.vf - 0.01 * w, 25)
+    e = 1e-4 * w
+    fd1 = (seg.h(v + e) - seg.h(v - e)) / (2 * e)
+    fd2 = (seg.dh(v + e) - seg.dh(v - e)) / (2 * e)
+    scale = max(abs(seg.hf - seg.h0) / w, abs(seg.hp0), abs(seg.hpf))
+    np.testing.assert_allclose(seg.dh(v), fd1, rtol=0, atol=1e-6 * scale)
+    np.testing.assert_allclose(seg.d2h(v), fd2, rtol=0, atol=1e-6 * scale / w)
+
+
+def test_profile_is_c1_at_the_junction() -> None:
+    prof = paper_profile()
+    first, second = prof.segments
+    assert first.vf == second.v0 == V1
+    for method in ("h", "dh"):
+        left, right = getattr(first, method)(V1), getattr(second, method)(V1)
+        assert left == pytest.approx(right, rel=1e-12, abs=1e-12)
+        e = 1e-6 * V1
+        below, above = float(getattr(prof, method)(V1 - e)), float(getattr(prof, method)(V1 + e))
+        # no jump across V_1: the difference is only the O(e) change of the function itself
+        slope = max(abs(first.dh(V1)), abs(first.d2h(V1)), abs(second.d2h(V1))) if method == "dh" else H1P
+        assert abs(below - above) <= 2.5 * slope * e
+    assert float(prof.h(V1)) == pytest.approx(H1) and float(prof.dh(V1)) == pytest.approx(H1P)
+    # h'' generally jumps at the knot: a C1, not C2, spline (Eqs. 8-12 fix only h and h')
+    assert first.d2h(V1) != pytest.approx(second.d2h(V1))
+
+
+def _paper_sensitivities(v: np.ndarray) -> tuple[np.ndarray, ...]:
+    """B25-B32 written out; B26, B28, B30, B32 (garbled in the text) derived from Eqs. (8)-(12).
+
+    Segment 1 (V_0 <= V <= V_1), W1 = V_1 - V_0:
+        B25 dh/dh1   = (V-V0)^2 (3V1 - 2V - V0) / W1^3                (as printed)
+        B26 dh/dh1'  = (V-V1) ((V-V0)/W1)^2                           (derived)
+        B27 dh'/dh1  = 6 (V-V0)(V1-V) / W1^3                          (as printed)
+        B28 dh'/dh1' = (V-V0)(3V - 2V1 - V0) / W1^2                   (derived; printed W1^1)
+    Segment 2 (V_1 <= V <= V_f), W2 = V_f - V_1, x = (V-V1)/W2:
+        B29 dh/dh1   = 1 - 3x^2 + 2x^3                                (as printed)
+        B30 dh/dh1'  = (V-V1) - 2 W2 x^2 + W2 x^3                     (derived)
+        B31 dh'/dh1  = 6/W2 (x^2 - x)                                 (as printed)
+        B32 dh'/dh1' = 1 - x (4 - 3x)                                 (derived)
+    """
+    w1, w2 = V1 - V0, VF - V1
+    x = (v - V1) / w2
+    seg1 = v <= V1
+    b25 = (v - V0) ** 2 * (3 * V1 - 2 * v - V0) / w1**3
+    b26 = (v - V1) * ((v - V0) / w1) ** 2
+    b27 = 6 * (v - V0) * (V1 - v) / w1**3
+    b28 = (v - V0) * (3 * v - 2 * V1 - V0) / w1**2
+    b29 = 1 - 3 * x**2 + 2 * x**3
+    b30 = (v - V1) - 2 * w2 * x**2 + w2 * x**3
+    b31 = 6 / w2 * (x**2 - x)
+    b32 = 1 - x * (4 - 3 * x)
+    return (np.where(seg1, b25, b29), np.where(seg1, b26, b30), np.where(seg1, b27, b31),
+            np.where(seg1, b28, b32))
+
+
+def test_sensitivities_b25_b32_closed_forms_and_finite_differences() -> None:
+    v = np.concatenate([np.linspace(V0, V1, 30), np.linspace(V1, VF, 40)[1:]])
+    prof = paper_profile()
+    got = prof.sensitivities(v)
+    for name, g, ref in zip(("dh/dh1", "dh/dh1'", "dh'/dh1", "dh'/dh1'"), got, _paper_sensitivities(v)):
+        np.testing.assert_allclose(g, ref, rtol=1e-10, atol=1e-12, err_msg=name)
+    # finite differences of rebuilt profiles (h is linear in h1, h1': central differences exact)
+    d1, d2 = 1_000.0, 0.5
+    up, dn = paper_profile(h1=H1 + d1), paper_profile(h1=H1 - d1)
+    upp, dnp = paper_profile(h1p=H1P + d2), paper_profile(h1p=H1P - d2)
+    fd = ((up.h(v) - dn.h(v)) / (2 * d1), (upp.h(v) - dnp.h(v)) / (2 * d2),
+          (up.dh(v) - dn.dh(v)) / (2 * d1), (upp.dh(v) - dnp.dh(v)) / (2 * d2))
+    for name, g, ref in zip(("dh/dh1", "dh/dh1'", "dh'/dh1", "dh'/dh1'"), got, fd):
+        scale = np.max(np.abs(ref))
+        np.testing.assert_allclose(g, ref, rtol=0, atol=1e-7 * scale, err_msg=name)
+    # at the knot: h and h' follow h1, h1' one to one
+    s = prof.sensitivities(np.array([V0, V1, VF]))
+    np.testing.assert_allclose([a for a in s], [[0, 1, 0], [0, 0, 0], [0, 0, 0], [0, 1, 0]], atol=1e-12)
+
+
+def test_terminal_start_slope_sensitivity() -> None:
+    """The single terminal segment's free slope h*' (Terminal Phase): dh/dh*', dh'/dh*' by FD."""
+    v0, h0, hp = 7_900.0 * FT, 200_000.0 * FT, 25.0
+    make = lambda s: Profile.single(v0, h0, s, VF, HF, 0.0)  # noqa: E731
+    v = np.linspace(v0, VF, 33)
+    dh_dhp, dhp_dhp = make(hp).sensitivities_start_slope(v)
+    e = 0.1
+    np.testing.assert_allclose(dh_dhp, (make(hp + e).h(v) - make(hp - e).h(v)) / (2 * e), atol=1e-6 * (VF - v0))
+    np.testing.assert_allclose(dhp_dhp, (make(hp + e).dh(v) - make(hp - e).dh(v)) / (2 * e), atol=1e-9)
+
+
+# ---------------------------------------------------------------------------------------------
+# q boundary, Eqs. (19)-(25)
+# ---------------------------------------------------------------------------------------------
+Q_MAX = GuidanceSettings().q_max
+
+
+def test_eq20_altitude_gives_q_max_exactly(model: OnboardModel) -> None:
+    ve = np.linspace(200.0, 3_000.0, 57)
+    h = q_boundary_altitude(model, ve, Q_MAX)
+    q = 0.5 * model.rho0 * np.exp(model.beta * h) * ve**2  # Eq. (19) with rho = rho0 exp(beta h)
+    np.testing.assert_allclose(q, Q_MAX, rtol=1e-12)
+    assert np.all(np.diff(h) > 0)  # faster -> higher on the boundary
+
+
+@pytest.mark.parametrize("gamma_deg", [5.0, 20.0, 40.0])
+def test_eq21_slope_is_the_derivative_of_eq20_along_v(model: OnboardModel, gamma_deg: float) -> None:
+    gc = math.radians(gamma_deg)
+    v = np.linspace(800.0, 2_500.0, 18)
+    m = np.full(v.shape, 0.6 * model.m0)
+
+    def h_of(vv):
+        ve = np.hypot(vv * math.cos(gc) - model.v_surface, vv * math.sin(gc))
+        return q_boundary_altitude(model, ve, Q_MAX)
+
+    h, hp, vdot, ge, theta, thrust = q_boundary_flight(model, v, m, gc, Q_MAX)
+    np.testing.assert_allclose(h, h_of(v), rtol=1e-13)
+    e = 1e-3
+    np.testing.assert_allclose(hp, (h_of(v + e) - h_of(v - e)) / (2 * e), rtol=1e-6)
+    # Eq. (22) is Eq. (15) solved for Vdot; Eq. (23) the Earth-relative angle of the same velocity
+    np.testing.assert_allclose(hp * vdot / v, math.sin(gc), rtol=1e-12)
+    ve = np.hypot(v * math.cos(gc) - model.v_surface, v * math.sin(gc))
+    np.testing.assert_allclose(np.sin(ge), v * math.sin(gc) / ve, rtol=1e-12)
+    # Eqs. (24)-(25): along and normal to the path, with gamma_dot = 0 on AB
+    q, lift, drag = model.aero_forces(h, ve)
+    np.testing.assert_allclose(q, Q_MAX, rtol=1e-12)
+    dg = ge - gc
+    along = thrust * np.cos(theta - gc) - drag * np.cos(dg) - lift * np.sin(dg) - m * model.gravity(h) * math.sin(gc)
+    normal = (thrust * np.sin(theta - gc) - m * model.normal_gravity(h, v) * math.cos(gc)
+              + lift * np.cos(dg) - drag * np.sin(dg))
+    np.testing.assert_allclose(along, m * vdot, rtol=1e-10)
+    np.testing.assert_allclose(normal, 0.0, atol=1e-8 * model.thrust)
+
+
+@pytest.mark.parametrize("v,gamma_deg,mass_ratio", [(900.0, 25.0, 0.7), (1_130.0, 30.0, 0.55), (1_600.0, 12.0, 0.4)])
+def test_q_boundary_command_matches_vectorised_model(model: OnboardModel, v, gamma_deg, mass_ratio) -> None:
+    gc, m = math.radians(gamma_deg), mass_ratio * model.m0
+    cmd = control.q_boundary_command(model, v, m, gc, Q_MAX, model.thrust)
+    _, _, vdot, _, theta, thrust = q_boundary_flight(model, np.array([v]), np.array([m]), gc, Q_MAX)
+    assert cmd.theta_t == pytest.approx(float(theta[0]), abs=1e-9)
+    assert cmd.vdot == pytest.approx(float(vdot[0]), rel=1e-9)
+    assert cmd.thrust == pytest.approx(float(thrust[0]), rel=1e-9)
+    assert cmd.ok == (cmd.vdot > 0 and cmd.thrust <= model.thrust)
+
+
+# ---------------------------------------------------------------------------------------------
+# theta_T along a profile, Eqs. (13)-(18)
+# ---------------------------------------------------------------------------------------------
+def test_straight_profile_in_vacuum_balances_eqs_13_to_15(model: OnboardModel) -> None:
+    """A straight-line segment (h'' = 0) without air: the quasi-steady solution with the
+    normal-acceleration term of Eq. (16) satisfies sin(gamma_i) = h' Vdot / V (Eq. 15) and the
+    force balances along (Eq. 13) and normal to (Eq. 14) the inertial path."""
+    vac = dataclasses.replace(model, rho0=1e-30)
+    slope = 20.0  # s: h = h0 + 20 s * (V - V0)
+    seg = Segment(2_000.0, 20_000.0, slope, 5_000.0, 20_000.0 + slope * 3_000.0, slope)
+    v = np.linspace(2_100.0, 4_900.0, 15)
+    np.testing.assert_allclose(seg.d2h(v), 0.0, atol=1e-15)
+    h, hp = seg.h(v), seg.dh(v)
+    m = np.linspace(0.7, 0.3, v.size) * model.m0
+    fc = quasi_steady(vac, v, h, hp, m, vac.thrust, hpp=seg.d2h(v))
+    assert fc.feasible.all()
+    np.testing.assert_allclose(np.sin(fc.gamma_i), hp * fc.vdot / v, rtol=1e-12)  # Eq. (15)
+    np.testing.assert_allclose(fc.lift, 0.0, atol=1e-20)
+    gi, th, a = fc.gamma_i, fc.theta_t, fc.vdot
+    g = vac.gravity(h)
+    # Eq. (13): m Vdot = T cos(theta - gamma) - m g sin(gamma)   (L = D = 0)
+    np.testing.assert_allclose(m * a, vac.thrust * np.cos(th - gi) - m * g * np.sin(gi), rtol=1e-8)
+    # Eq. (14) with Eq. (16): m V gamma_dot = T sin(theta - gamma) - m g_n cos(gamma), where for
+    # h'' = 0 and Vddot neglected V gamma_dot = -h' Vdot^2 / (V cos gamma)
+    v_gamma_dot = -hp * a * a / (v * np.cos(gi))
+    np.testing.assert_allclose(m * v_gamma_dot, vac.thrust * np.sin(th - gi) - m * vac.normal_gravity(h, v) * np.cos(gi),
+                               rtol=0, atol=1e-8 * vac.thrust)
+    # the scalar control law (Eqs. 17-18) gives the same gimbal angle and acceleration
+    for k in range(v.size):
+        cmd = control.profile_command(vac, v[k], h[k], hp[k], 0.0, m[k], vac.thrust)
+        assert cmd.ok
+        assert cmd.theta_t == pytest.approx(th[k], abs=1e-7)
+        assert cmd.vdot == pytest.approx(a[k], rel=1e-7)
+
+
+def test_quasi_steady_without_normal_term_is_appendix_b(model: OnboardModel) -> None:
+    """Without h'' the solve is Appendix B's gamma_dot = 0 balance (B6-B7): Vdot is a fixed
+    point of the right-hand side of Eq. (13)."""
+    prof = paper_profile()
+    v = np.linspace(V0 + 50.0, VF - 50.0, 40)
+    m = np.linspace(1.0, 0.12, v.size) * model.m0
+    fc = quasi_steady(model, v, prof.h(v), prof.dh(v), m, model.thrust)
+    rhs = _balance(model, v, prof.h(v), prof.dh(v), m, model.thrust, fc.vdot, np.zeros_like(v))[0]
+    ok = fc.feasible
+    assert ok.mean() > 0.9
+    np.testing.assert_allclose(rhs[ok], fc.vdot[ok], rtol=1e-6)
+
+
+@pytest.mark.parametrize("v_ft,mass_ratio", [(1_525.0, 1.0), (1_600.0, 1.0), (1_800.0, 0.95), (2_000.0, 0.9),
+                                             (4_000.0, 0.6), (5_500.0, 0.45), (9_000.0, 0.3), (15_000.0, 0.2),
+                                             (24_000.0, 0.12)])
+def test_profile_command_agrees_with_quasi_steady_with_hpp(model: OnboardModel, v_ft, mass_ratio) -> None:
+    """Eqs. (17)-(18) (scalar, control.py) and Eqs. (13)-(16) (vectorised, flight_model.py) are
+    the same equations: at the same point they give the same theta_T and Vdot.
+
+    Regression: near lift-off (h' ~ 0, h'' large) the normal-acceleration term h'' Vdot^2 makes
+    dF/dVdot < -1 and the former damped fixed-point iteration cycled: "no solution" at 1525 and
+    1600 ft/s (the guidance held theta_max instead of ~71 deg), a wrong theta_T = 88 deg reported
+    as ok at 1800 ft/s, 0.02 deg off at 4000 ft/s, no solution at 5500 ft/s."""
+    prof = paper_profile()
+    v, m = v_ft * FT, mass_ratio * model.m0
+    h, hp, hpp = float(prof.h(v)), float(prof.dh(v)), float(prof.d2h(v))
+    cmd = control.profile_command(model, v, h, hp, hpp, m, model.thrust)
+    fc = quasi_steady(model, np.array([v]), np.array([h]), np.array([hp]), np.array([m]), model.thrust,
+                      hpp=np.array([hpp]))
+    assert cmd.ok == bool(fc.feasible[0])
+    if cmd.ok:
+        assert cmd.theta_t == pytest.approx(float(fc.theta_t[0]), abs=1e-6)
+        assert cmd.vdot == pytest.approx(float(fc.vdot[0]), rel=1e-6)
+        assert math.sin(float(fc.gamma_i[0])) == pytest.approx(hp * cmd.vdot / v, rel=1e-6)
+
+
+def test_pd_correction_eq26() -> None:
+    s = GuidanceSettings()
+    assert control.pd_correction(s.k1, s.k2, 1000.0, 1000.0, 3.0, 3.0) == 0.0
+    # 1,000 ft too high with the paper's K1 = -5e-5 rad/ft: -0.05 rad (pitch down)
+    assert control.pd_correction(s.k1, s.k2, 1000.0 * FT, 0.0, 0.0, 0.0) == pytest.approx(-0.05)
+    assert control.pd_correction(s.k1, s.k2, 0.0, 0.0, 2.0, 1.0) == pytest.approx(-0.175)
