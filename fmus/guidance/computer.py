@@ -63,6 +63,7 @@ class GuidanceSettings:
     replan_interval: float = 1.0  # s, minimum time between re-plans
     grid_points: int = 101
     gimbal_penalty: float = 0.5  # cost per rad of mean infeasible gimbal demand (docs/guidance.md)
+    gimbal_margin: float = math.radians(4.0)  # authority kept in reserve for the feedback
     centrifugal: bool = True  # on-board model with V^2/r in Eq. (14) (docs/guidance.md)
 
     def validate(self) -> None:
@@ -85,7 +86,7 @@ class GuidanceSettings:
         return payload.Targets(self.v_junction, self.v_final, self.h_final, self.hp_final, self.q_max,
                                self.h1_max, self.step_h1, self.step_h1p, self.tolerance,
                                self.max_iterations, self.grid_points, self.theta_max, self.theta_min,
-                               self.gimbal_penalty)
+                               self.gimbal_penalty, self.gimbal_margin)
 
 
 @dataclass(frozen=True)

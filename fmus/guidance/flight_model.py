@@ -99,77 +99,79 @@ def _balance(model: OnboardModel, v, h, hp, m, thrust, vdot, normal_accel):
     return rhs, gi, ge, ve, q, lift, drag, rel + gi, feasible
 
 
+def _residual(model: OnboardModel, a, v, h, hp, m, thrust, hpp):
+    """Eq. (13) right-hand side minus the trial Vdot, and the balance it came from."""
+    if hpp is None:
+        normal = 0.0
+    else:
+        gi = np.arcsin(np.clip(hp * a / v, -1.0, 1.0))
+        normal = (hpp * a * a - hp * a * a / v) / np.maximum(np.cos(gi), 1e-6)  # V gamma_dot, Eq. (16)
+    out = _balance(model, v, h, hp, m, thrust, a, normal)
+    return out[0] - a, out
+
+
+def _bracketed(model: OnboardModel, v, h, hp, m, thrust, hpp, lo, hi, iterations: int):
+    """Illinois (modified regula falsi) on [lo, hi] where the secant iteration did not converge."""
+    r_lo, _ = _residual(model, lo, v, h, hp, m, thrust, hpp)
+    r_hi, _ = _residual(model, hi, v, h, hp, m, thrust, hpp)
+    a = lo.copy()
+    kept = np.zeros(v.shape)  # +1: lo was replaced last time, -1: hi was
+    for _ in range(iterations):
+        denom = r_lo - r_hi
+        safe = np.abs(denom) > 0
+        a = np.where(safe, (lo * -r_hi + hi * r_lo) / np.where(safe, denom, 1.0), 0.5 * (lo + hi))
+        a = np.clip(a, np.minimum(lo, hi), np.maximum(lo, hi))
+        r_a, _ = _residual(model, a, v, h, hp, m, thrust, hpp)
+        like_lo = (r_a > 0.0) == (r_lo > 0.0)
+        r_hi = np.where(like_lo, np.where(kept > 0, 0.5 * r_hi, r_hi), r_a)
+        r_lo = np.where(like_lo, r_a, np.where(kept < 0, 0.5 * r_lo, r_lo))
+        lo = np.where(like_lo, a, lo)
+        hi = np.where(like_lo, hi, a)
+        kept = np.where(like_lo, 1.0, -1.0)
+        if np.all(np.abs(r_a) <= 1e-9 * np.maximum(1.0, np.abs(a))):
+            break
+    return a
+
+
 def quasi_steady(model: OnboardModel, v: np.ndarray, h: np.ndarray, hp: np.ndarray, m: np.ndarray,
-                 thrust: np.ndarray | float, hpp: np.ndarray | None = None, iterations: int = 14) -> FlightCondition:
-    """Solve Eqs. (13)-(15) for Vdot and theta_T at each point (vectorised Illinois root finding).
+                 thrust: np.ndarray | float, hpp: np.ndarray | None = None, iterations: int = 30) -> FlightCondition:
+    """Solve Eqs. (13)-(15) for Vdot and theta_T at each point (vectorised).
 
     With ``hpp`` the normal acceleration V gamma_dot of Eq. (16) (Vddot neglected as in the
     paper) is included (the control law, Eq. 17); without it gamma_dot = 0 (Appendix B).
+    Secant iterations from the thrust acceleration converge in a few passes where the balance
+    is smooth; points where they do not are solved by bracketing.
     """
     v = np.asarray(v, dtype=float)
     shape = v.shape
-    h = np.broadcast_to(np.asarray(h, dtype=float), shape)
-    hp = np.broadcast_to(np.asarray(hp, dtype=float), shape)
-    m = np.broadcast_to(np.asarray(m, dtype=float), shape)
-    thrust = np.broadcast_to(np.asarray(thrust, dtype=float), shape)
-    hp_pos = np.maximum(hp, 1e-12)
-    lo = np.full(shape, 1e-6)
-    hi = np.minimum(3.0 * thrust / m, (1.0 - 1e-9) * v / hp_pos)
-
-    def residual(a):
-        if hpp is None:
-            normal = np.zeros(shape)
-        else:
-            gi = np.arcsin(np.clip(hp * a / v, -1.0, 1.0))
-            normal = (hpp * a * a - hp * a * a / v) / np.maximum(np.cos(gi), 1e-6)  # V gamma_dot, Eq. (16)
-        out = _balance(model, v, h, hp, m, thrust, a, normal)
-        return out[0] - a, out
-
-    # secant iterations from the thrust acceleration converge in a few passes where the balance
-    # is smooth; Illinois bracketing is the fallback for points that do not
-    a0 = np.clip(thrust / m, lo, hi)
-    r0, _ = residual(a0)
-    a1 = np.clip(a0 + r0, lo, hi)
+    flat = [np.broadcast_to(np.asarray(x, dtype=float), shape).ravel() for x in (v, h, hp, m, thrust)]
+    hpp_flat = None if hpp is None else np.broadcast_to(np.asarray(hpp, dtype=float), shape).ravel()
+    v1, h1, hp1, m1, t1 = flat
+    lo = np.full(v1.shape, 1e-6)
+    hi = np.minimum(3.0 * t1 / m1, (1.0 - 1e-9) * v1 / np.maximum(hp1, 1e-12))
+    a0 = np.clip(t1 / m1, lo, hi)
+    r0, _ = _residual(model, a0, v1, h1, hp1, m1, t1, hpp_flat)
+    a = np.clip(a0 + r0, lo, hi)
+    converged = np.zeros(v1.shape, dtype=bool)
     for _ in range(8):
-        r1, _ = residual(a1)
-        converged = np.abs(r1) <= 1e-9 * np.maximum(1.0, np.abs(a1))
+        r, _ = _residual(model, a, v1, h1, hp1, m1, t1, hpp_flat)
+        converged = np.abs(r) <= 1e-9 * np.maximum(1.0, np.abs(a))
         if np.all(converged):
             break
-        denom = r1 - r0
-        step = np.where(np.abs(denom) > 1e-300, r1 * (a1 - a0) / np.where(denom == 0, 1.0, denom), 0.0)
-        a0, r0 = a1, r1
-        a1 = np.clip(a1 - step, lo, hi)
-    else:
-        converged = np.zeros(shape, dtype=bool)
-    if np.all(converged):
-        r, (rhs, gi, ge, ve, q, lift, drag, theta, feasible) = residual(a1)
-        a = a1
-        feasible = feasible & (a > 1e-5)
-        return FlightCondition(a, gi, ge, ve, q, lift, drag, theta, feasible)
-    r_lo, _ = residual(lo)
-    r_hi, _ = residual(hi)
-    a = lo.copy()
-    side = np.zeros(shape)
-    for _ in range(iterations):
-        denom = r_lo - r_hi
-        a = np.where(np.abs(denom) > 0, (lo * (-r_hi) + hi * r_lo) / np.where(denom == 0, 1.0, denom), 0.5 * (lo + hi))
-        a = np.clip(a, np.minimum(lo, hi), np.maximum(lo, hi))
-        r_a, _ = residual(a)
-        same_as_lo = (r_a > 0.0) == (r_lo > 0.0)
-        # replace the end point with the same sign; halve the other's residual if it is kept twice
-        lo = np.where(same_as_lo, a, lo)
-        r_lo_new = np.where(same_as_lo, r_a, r_lo)
-        hi = np.where(same_as_lo, hi, a)
-        r_hi_new = np.where(same_as_lo, r_hi, r_a)
-        r_hi_new = np.where(same_as_lo & (side > 0), 0.5 * r_hi_new, r_hi_new)
-        r_lo_new = np.where(~same_as_lo & (side < 0), 0.5 * r_lo_new, r_lo_new)
-        side = np.where(same_as_lo, 1.0, -1.0)
-        r_lo, r_hi = r_lo_new, r_hi_new
-        if np.all(np.abs(r_a) <= 1e-9 * np.maximum(1.0, np.abs(a))):
-            break
-    r, (rhs, gi, ge, ve, q, lift, drag, theta, feasible) = residual(a)
+        denom = r - r0
+        safe = np.abs(denom) > 1e-300
+        step = np.where(safe, r * (a - a0) / np.where(safe, denom, 1.0), 0.0)
+        a0, r0 = a, r
+        a = np.clip(a - step, lo, hi)
+    rest = np.flatnonzero(~converged)
+    if rest.size:
+        sub = (v1[rest], h1[rest], hp1[rest], m1[rest], t1[rest], None if hpp_flat is None else hpp_flat[rest])
+        a = a.copy()
+        a[rest] = _bracketed(model, *sub, lo[rest], hi[rest], iterations)
+    r, (rhs, gi, ge, ve, q, lift, drag, theta, feasible) = _residual(model, a, v1, h1, hp1, m1, t1, hpp_flat)
     feasible = feasible & (np.abs(r) <= 1e-6 * np.maximum(1.0, np.abs(a)) + 1e-3) & (a > 1e-5)
-    return FlightCondition(a, gi, ge, ve, q, lift, drag, theta, feasible)
+    out = [x.reshape(shape) for x in (a, gi, ge, ve, q, lift, drag, theta, feasible)]
+    return FlightCondition(*out)
 
 
 def q_boundary_altitude(model: OnboardModel, v_earth: np.ndarray, q_max: float) -> np.ndarray:

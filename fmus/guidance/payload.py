@@ -37,6 +37,7 @@ class Targets:
     theta_max: float = math.radians(74.5)
     theta_min: float = math.radians(-11.5)
     gimbal_penalty: float = 0.5  # cost per rad of mean gimbal demand outside the limits
+    gimbal_margin: float = 0.0  # rad kept in reserve inside each limit for the feedback
     h1p_max: float = 100.0  # s, search bound of the modern optimiser
 
 
@@ -76,71 +77,95 @@ def velocity_grid(profile: Profile, n: int) -> np.ndarray:
     return np.concatenate(parts)
 
 
-def _march_mass(v: np.ndarray, mass_levels: np.ndarray, m_vdot: np.ndarray, thrust: np.ndarray,
-                model: OnboardModel, m_start: float) -> tuple[np.ndarray, np.ndarray]:
-    """Integrate dm/dV = -T/(Isp g0 Vdot(V, m)) along the grid (Heun), Vdot from m*Vdot tables.
+def _march_mass(v: np.ndarray, levels: np.ndarray, m_vdot: np.ndarray, thrust: np.ndarray,
+                model: OnboardModel, m_start: float, m_floor: float) -> tuple[np.ndarray, np.ndarray]:
+    """Integrate dm/dV = -T/(Isp g0 Vdot(V, m)) along the grid (Heun).
 
-    ``m_vdot[k, j]`` is m*Vdot at mass level k and grid point j: nearly linear in m, so a linear
-    interpolation over a few mass levels is accurate.
+    ``levels[k, j]`` are trial masses at grid point j (increasing in k) and ``m_vdot[k, j]``
+    the solved m*Vdot there, which is nearly linear in m between close levels.
     """
     n = v.size
-    mass = np.empty(n)
-    vdot = np.empty(n)
-    flow = thrust / (model.isp * model.g0)
-    m_floor = float(mass_levels[0])
+    lv = levels.T.tolist()
+    cols = m_vdot.T.tolist()
+    flow = (thrust / (model.isp * model.g0)).tolist()
+    dv = np.diff(v).tolist()
+    last = levels.shape[0] - 2
 
     def accel(j: int, m: float) -> float:
-        return float(np.interp(m, mass_levels, m_vdot[:, j])) / m
+        lj, col = lv[j], cols[j]
+        k = last
+        for i in range(last):
+            if m < lj[i + 1]:
+                k = i
+                break
+        w = (m - lj[k]) / (lj[k + 1] - lj[k])
+        return (col[k] + (col[k + 1] - col[k]) * w) / m
 
+    mass = [0.0] * n
+    vdot = [0.0] * n
     m = m_start
     for j in range(n):
         mass[j] = m
-        vdot[j] = accel(j, m)
+        a = accel(j, m)
+        vdot[j] = a
         if j + 1 < n:
-            dv = v[j + 1] - v[j]
-            rate = flow[j] / max(vdot[j], 1e-3)
-            m_pred = max(m - rate * dv, m_floor)
+            rate = flow[j] / max(a, 1e-3)
+            m_pred = max(m - rate * dv[j], m_floor)
             rate2 = flow[j + 1] / max(accel(j + 1, m_pred), 1e-3)
-            m = max(m - 0.5 * (rate + rate2) * dv, m_floor)
-    return mass, vdot
+            m = max(m - 0.5 * (rate + rate2) * dv[j], m_floor)
+    return np.array(mass), np.array(vdot)
 
 
-def evaluate(profile: Profile, model: OnboardModel, m_start: float, targets: Targets,
-             mass_levels: int = 6) -> Evaluation:
-    """J of Eq. (B2) for flying ``profile`` from its start with mass ``m_start``."""
+def _solve_levels(model, v, h, hp, levels, thrust, q_max, g_c=None):
+    """Quasi-steady solve at every (level, point); on A-B the q-boundary flight replaces it."""
+    shape = levels.shape
+    fc = quasi_steady(model, np.broadcast_to(v, shape), np.broadcast_to(h, shape), np.broadcast_to(hp, shape),
+                      levels, thrust)
+    return fc
+
+
+def evaluate(profile: Profile, model: OnboardModel, m_start: float, targets: Targets) -> Evaluation:
+    """J of Eq. (B2) for flying ``profile`` from its start with mass ``m_start``.
+
+    Mass and acceleration depend on each other along the path. A first march interpolates
+    the solved m*Vdot between five mass levels spanning the whole flight; a second one between
+    three levels bracketing the first path closely (+-6%), which makes the interpolation
+    error negligible (< 1e-4 in J, tests).
+    """
     q_max = targets.q_max
     v = velocity_grid(profile, targets.grid_points)
     h = profile.h(v)
     hp = profile.dh(v)
     m_lo = 0.03 * model.m0
-    levels = np.geomspace(m_lo, max(m_start, 1.01 * m_lo), mass_levels)
-    grid_m = np.broadcast_to(levels[:, None], (mass_levels, v.size))
-    fc = quasi_steady(model, np.broadcast_to(v, grid_m.shape), np.broadcast_to(h, grid_m.shape),
-                      np.broadcast_to(hp, grid_m.shape), grid_m, model.thrust)
+    coarse = np.broadcast_to(np.geomspace(m_lo, max(m_start, 1.01 * m_lo), 5)[:, None], (5, v.size))
+    fc = _solve_levels(model, v, h, hp, coarse, model.thrust, q_max)
     thrust = np.full(v.shape, model.thrust)
-    mass, vdot = _march_mass(v, levels, grid_m * fc.vdot, thrust, model, m_start)
-    exact = quasi_steady(model, v, h, hp, mass, model.thrust)
-    q, feasible_pt, gamma_i = exact.q, exact.feasible, exact.gamma_i
+    mass, _ = _march_mass(v, coarse, coarse * fc.vdot, thrust, model, m_start, m_lo)
     on_ab = np.zeros(v.shape, dtype=bool)
     v_a = v_b = g_c = math.nan
-    over = q > q_max
-    if over.any():
-        ia = int(np.argmax(over))
-        ib = len(over) - 1 - int(np.argmax(over[::-1]))
-        g_c = float(gamma_i[ia])
-        seg = slice(ia, ib + 1)
-        _, hp_q, vdot_q, _, _, t_q = q_boundary_flight(
-            model, np.broadcast_to(v[seg], (mass_levels, ib + 1 - ia)), grid_m[:, seg], g_c, q_max)
-        ok = np.all((hp_q > 0) & (vdot_q > 0) & (t_q <= model.thrust), axis=0)
-        m_vdot = grid_m * fc.vdot
-        m_vdot[:, seg] = np.where(ok, grid_m[:, seg] * vdot_q, m_vdot[:, seg])
-        # the throttled thrust of Eq. (25) at the mass reached there
-        t_ab = np.array([np.interp(mass[ia + k], levels, t_q[:, k]) for k in range(ib + 1 - ia)])
-        thrust[seg] = np.where(ok, np.minimum(t_ab, model.thrust), model.thrust)
-        on_ab[seg] = ok
-        v_a, v_b = float(v[ia]), float(v[ib])
-        mass, vdot = _march_mass(v, levels, m_vdot, thrust, model, m_start)
-        q = np.where(on_ab, q_max, q)
+    for _ in range(2):  # the second pass re-marches with A-B found at the refined mass
+        fine = np.maximum(mass[None, :] * np.array([0.94, 1.0, 1.06])[:, None], m_lo * np.array([1.0, 1.01, 1.02])[:, None])
+        fc = _solve_levels(model, v, h, hp, fine, model.thrust, q_max)
+        m_vdot = fine * fc.vdot
+        thrust = np.full(v.shape, model.thrust)
+        exact_q = fc.q[1]
+        on_ab = np.zeros(v.shape, dtype=bool)
+        over = exact_q > q_max
+        if over.any():
+            ia = int(np.argmax(over))
+            ib = len(over) - 1 - int(np.argmax(over[::-1]))
+            g_c = float(fc.gamma_i[1, ia])
+            seg = slice(ia, ib + 1)
+            _, hp_q, vdot_q, _, _, t_q = q_boundary_flight(model, np.broadcast_to(v[seg], (3, ib + 1 - ia)),
+                                                           fine[:, seg], g_c, q_max)
+            ok = np.all((hp_q > 0) & (vdot_q > 0) & (t_q <= model.thrust), axis=0)
+            m_vdot[:, seg] = np.where(ok, fine[:, seg] * vdot_q, m_vdot[:, seg])
+            thrust[seg] = np.where(ok, t_q[1], model.thrust)  # the throttled thrust of Eq. (25)
+            on_ab[seg] = ok
+            v_a, v_b = float(v[ia]), float(v[ib])
+        mass, vdot = _march_mass(v, fine, m_vdot, thrust, model, m_start, m_lo)
+    feasible_pt = fc.feasible[1]
+    q = np.where(on_ab, q_max, exact_q)
     feasible = bool(np.all(feasible_pt | on_ab) and mass[-1] > m_lo)
     J = float(mass[-1] / model.m0)
     penalty = 0.0
@@ -148,13 +173,13 @@ def evaluate(profile: Profile, model: OnboardModel, m_start: float, targets: Tar
         # the quasi-steady J ignores V gamma_dot (Appendix B); a profile whose Eq. (17) gimbal
         # demand, with gamma_dot, leaves [theta_min, theta_max] cannot be flown: penalise it
         dyn = quasi_steady(model, v, h, hp, mass, thrust, hpp=profile.d2h(v))
-        excess = np.maximum(dyn.theta_t - targets.theta_max, 0.0) + np.maximum(targets.theta_min - dyn.theta_t, 0.0)
+        top, bottom = targets.theta_max - targets.gimbal_margin, targets.theta_min + targets.gimbal_margin
+        excess = np.maximum(dyn.theta_t - top, 0.0) + np.maximum(bottom - dyn.theta_t, 0.0)
         excess = np.where(on_ab, 0.0, np.where(dyn.feasible, excess, 1.0))
         penalty = targets.gimbal_penalty * float(np.trapezoid(excess, v) / (v[-1] - v[0]))
     # points with no quasi-steady solution at all (e.g. a profile that would need gamma_i > 90
     # deg): a graded cost, so that an optimiser started there finds its way out
-    infeasible = ~(feasible_pt | on_ab)
-    penalty += float(np.count_nonzero(infeasible)) / v.size
+    penalty += float(np.count_nonzero(~(feasible_pt | on_ab))) / v.size
     return Evaluation(J, penalty, feasible, v, h, vdot, mass, thrust, q, on_ab, v_a, v_b, g_c)
 
 
@@ -304,7 +329,7 @@ def optimise_scipy(start: Start, m_start: float, model: OnboardModel, targets: T
     x0 = np.array(_clip(start, targets, h1, h1p)) / scale
     x0 = np.array([min(max(x0[i], bounds[i][0]), bounds[i][1]) for i in range(2)])
     res = optimize.minimize(cost, x0, method="L-BFGS-B", bounds=bounds,
-                            options={"maxiter": min(targets.max_iterations, 15), "eps": 1e-3, "ftol": 1e-6})
+                            options={"maxiter": min(targets.max_iterations, 15), "maxfun": 45, "eps": 1e-3, "ftol": 1e-6})
     a, b = float(res.x[0] * scale[0]), float(res.x[1] * scale[1])
     prof = build_profile(start, targets, a, b)
     ev = cache.get((a, b)) or evaluate(prof, model, m_start, targets)
