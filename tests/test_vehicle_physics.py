@@ -368,8 +368,8 @@ def test_kepler_orbit_one_period_with_fmu_step_size(speed_factor):
     e, h = invariants(veh.state)
     worst_e, worst_h = max(worst_e, abs(e / e0 - 1)), max(worst_h, abs(h / h0 - 1))
     assert worst_e < 1e-8 and worst_h < 1e-8, (worst_e, worst_h)
-    assert earth.norm([veh.state[i] - s0[i] for i in range(3)]) < 1.0  # m, after ~40,000 km
-    assert earth.norm([veh.state[i] - s0[i] for i in range(3, 6)]) < 1e-3  # m/s
+    assert earth.norm([veh.state[i] - s0[i] for i in range(3)]) < 0.01  # m, after ~41,000 km (measured 4e-6 m)
+    assert earth.norm([veh.state[i] - s0[i] for i in range(3, 6)]) < 1e-5  # m/s
     assert veh.state[6] == s0[6] and not veh.impacted
     obs = veh.observe()
     assert obs.thrust == 0.0 and obs.drag == 0.0 and obs.lift == 0.0
