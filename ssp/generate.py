@@ -47,7 +47,8 @@ from xml.sax.saxutils import quoteattr
 HERE = Path(__file__).resolve().parent
 SYSTEM_NAME = "BoostAscent"
 SSD_FILE = "BoostAscent.ssd"
-REL_TOL = 1e-12  # unit conversion of a 15-digit display value back to SI
+REL_TOL = 1e-12  # --check / the tests: .ssv value (converted to SI) vs the Python default
+WRITE_TOL = 1e-14  # values are written with the fewest digits within this (bit-exact when <= 10 digits do)
 STEP_SIZE = 0.1
 STOP_TIME = 400.0
 ORDER = ("Guidance", "Vehicle")  # guidance computes the command at t, the vehicle integrates [t, t+h]
@@ -169,7 +170,7 @@ def format_value(value_si: Any, type_: str, unit: Optional[str], units: dict) ->
     x = value_si / factor
     candidates = [float(f"{x:.{n}g}") for n in range(1, 18)] + [x]
     exact = [y for y in candidates[:10] if y * factor == value_si]  # short and converts back exactly
-    close = [y for y in candidates if math.isclose(y * factor, value_si, rel_tol=REL_TOL, abs_tol=0.0)]
+    close = [y for y in candidates if math.isclose(y * factor, value_si, rel_tol=WRITE_TOL, abs_tol=0.0)]
     y = (exact or close or [x])[0]
     text = repr(y)
     return text[:-2] if text.endswith(".0") else text
