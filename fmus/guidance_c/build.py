@@ -1,0 +1,423 @@
+"""Build ``GuidanceC.fmu``: the C guidance computer (``guidance_c.c``) as an FMI 2.0 co-simulation FMU.
+
+API::
+
+    from fmus.guidance_c.build import build_c_fmu
+    fmu = build_c_fmu(Path("build"), cc=None)        # -> build/GuidanceC.fmu
+
+or ``python fmus/guidance_c/build.py [OUT_DIR] [--cc CC] [--table SSV]``.
+
+What it does (self-contained: needs a C compiler, fmpy for the FMI 2.0 headers and validation,
+numpy for the table module):
+
+1. the variables (:func:`variables`) -- the guidance interface of ``fmus/guidance/guidance_fmu.py``
+   (inputs h, V_i, gamma_i, V_e, gamma_e, m, q, h_dot, V_i_dot; outputs theta_T, throttle,
+   cutoff, phase, h_des, hp_des, plus hp and delta_theta), the law's parameters (same names as
+   the Python guidance: v_final, h_star, k1, k2, theta_min, theta_max) and the table parameters
+   ``table_n``, ``table_{x,theta,throttle,h,hp}_k`` whose start values are the table of
+   ``ssp/guidance_c_table.ssv`` (or ``table=``);
+2. ``modelDescription.xml`` from them (units and display units of :mod:`fmus.common.units`), with a
+   GUID that is a hash of its content, and ``gc_model.h`` (value references, names, start values,
+   GUID) for the C source -- one source of truth for both;
+3. ``cc -shared -fPIC -O2 -s -fvisibility=hidden -I<gen> -I<fmpy>/c-code guidance_c.c -lm`` into
+   ``binaries/linux64/GuidanceC.so`` (the FMI headers are used from fmpy's package at build time
+   and never copied into the repository);
+4. a deterministic zip (sorted entries, fixed timestamps and permissions): with equal sources,
+   table, compiler and ``timestamp``/``SOURCE_DATE_EPOCH`` (or neither: then no
+   generationDateAndTime is written) two builds are byte-identical;
+5. ``fmpy.validation.validate_fmu`` must report nothing (else :class:`CBuildError`).
+"""
+from __future__ import annotations
+
+import datetime as _dt
+import hashlib
+import math
+import os
+import platform
+import shutil
+import subprocess
+import sys
+import tempfile
+import uuid
+import zipfile
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Mapping, Optional, Union
+from xml.sax.saxutils import quoteattr
+
+HERE = Path(__file__).resolve().parent
+REPO = HERE.parents[1]
+if __package__ in (None, ""):  # run as a script
+    sys.path.insert(0, str(REPO))
+
+from fmus.common.units import UNITS  # noqa: E402
+from fmus.guidance_c.make_table import CURVES, TABLE_SIZE, read_ssv  # noqa: E402
+
+__all__ = ["CBuildError", "build_c_fmu", "variables", "model_description", "MODEL_IDENTIFIER", "SOURCE",
+           "DEFAULT_TABLE", "TABLE_SIZE"]
+
+MODEL_IDENTIFIER = "GuidanceC"
+SOURCE = HERE / "guidance_c.c"
+DEFAULT_TABLE = REPO / "ssp" / "guidance_c_table.ssv"
+_ZIP_DATE = (1980, 1, 1, 0, 0, 0)
+FT = 0.3048
+DEG = math.pi / 180.0
+
+PathLike = Union[str, os.PathLike]
+
+
+class CBuildError(RuntimeError):
+    """GuidanceC.fmu could not be built or does not validate."""
+
+
+@dataclass(frozen=True)
+class Var:
+    name: str
+    type: str  # Real, Integer, Boolean
+    causality: str  # input, parameter, output
+    description: str
+    unit: Optional[str] = None
+    display_unit: Optional[str] = None
+    start: Optional[float] = None  # None for outputs (initial="calculated")
+    minimum: Optional[float] = None
+    maximum: Optional[float] = None
+
+
+#: navigation inputs (same names, units and order as the Python guidance's INPUTS)
+INPUTS = (
+    ("h", "m", "ft", "Altitude above the spherical Earth (navigation, required)"),
+    ("V_i", "m/s", "ft/s", "Inertial speed (navigation, required; abscissa of the tables)"),
+    ("gamma_i", "rad", "deg", "Inertial flight-path angle (navigation, required; not used by this law)"),
+    ("V_e", "m/s", "ft/s", "Earth-relative speed (navigation, required; not used by this law)"),
+    ("gamma_e", "rad", "deg", "Earth-relative flight-path angle (navigation, required; not used by this law)"),
+    ("m", "kg", "slug", "Vehicle mass (navigation, required; not used by this law)"),
+    ("q", "Pa", "psf", "Dynamic pressure (navigation, required; not used by this law: the q limit is in the "
+                       "tabulated throttle)"),
+    ("h_dot", "m/s", "ft/s", "Rate of climb dh/dt (navigation, required)"),
+    ("V_i_dot", "m/s2", "ft/s2", "Acceleration along the inertial flight path dV_i/dt (navigation, required)"),
+)
+
+#: law parameters: (name, unit, display unit, start, description) -- names as in the Python guidance
+PARAMETERS = (
+    ("v_final", "m/s", "ft/s", 26_000.0 * FT, "Target inertial speed V_f (cutoff when reached)"),
+    ("h_star", "m", "ft", 200_000.0 * FT, "Altitude h* where the terminal phase (Eq. 26 feedback) begins"),
+    ("k1", "rad/m", "rad/ft", -5e-5 / FT, "PD gain K1 on the altitude error h - h_table(V_i), Eq. (26)"),
+    ("k2", "rad/s", None, -0.175, "PD gain K2 on the slope error h' - h'_table(V_i) (h' in s), Eq. (26)"),
+    ("theta_min", "rad", "deg", -11.5 * DEG, "Lower gimbal limit"),
+    ("theta_max", "rad", "deg", 74.5 * DEG, "Upper gimbal limit"),
+)
+
+#: Real outputs
+OUTPUTS = (
+    ("theta_T", "rad", "deg", "Thrust gimbal angle command above the local horizontal (clamped to "
+                              "[theta_min, theta_max]; held after cutoff)"),
+    ("throttle", "1", None, "Throttle command: table value in the initial phase, 1 in the terminal phase, "
+                            "0 after cutoff"),
+    ("h_des", "m", "ft", "Reference altitude h_table(V_i) at the current V_i"),
+    ("hp_des", "s", None, "Reference slope h'_table(V_i) = dh/dV_i at the current V_i"),
+    ("hp", "s", None, "Measured slope h' = h_dot / V_i_dot (0 when V_i_dot <= 1e-6 m/s2)"),
+    ("delta_theta", "rad", "deg", "Eq. (26) correction K1 (h - h_des) + K2 (h' - hp_des) before clamping "
+                                  "(0 outside the terminal phase)"),
+)
+
+
+def _table_defaults(table: Union[None, PathLike, Mapping[str, float]]) -> dict[str, float]:
+    if table is None:
+        table = DEFAULT_TABLE
+    if isinstance(table, Mapping):
+        values = dict(table)
+    else:
+        path = Path(table)
+        if not path.is_file():
+            raise CBuildError(f"table parameter set {path} not found (generate it with fmus/guidance_c/make_table.py)")
+        values = read_ssv(path)
+    names = ["table_n"] + [f"{CURVES[c][0]}_{k}" for c in CURVES for k in range(TABLE_SIZE)]
+    missing = [n for n in names if n not in values]
+    if missing:
+        raise CBuildError(f"table lacks {len(missing)} parameters, e.g. {', '.join(missing[:3])}")
+    bad = [n for n in names if not math.isfinite(values[n])]
+    if bad:
+        raise CBuildError(f"table values not finite: {', '.join(bad[:3])}")
+    return {n: values[n] for n in names}
+
+
+def variables(table: Union[None, PathLike, Mapping[str, float]] = None) -> list[Var]:
+    """All variables in modelDescription order (value references are per type, in this order)."""
+    t = _table_defaults(table)
+    out = [Var(n, "Real", "input", d, u, du, 0.0) for n, u, du, d in INPUTS]
+    out += [Var(n, "Real", "parameter", d, u, du, s) for n, u, du, s, d in PARAMETERS]
+    out.append(Var("table_n", "Integer", "parameter", f"Number of table knots in use (2..{TABLE_SIZE}); "
+                   "knots beyond are ignored", start=int(t["table_n"]), minimum=2, maximum=TABLE_SIZE))
+    units = {"x": ("m/s", "ft/s"), "theta": ("rad", "deg"), "throttle": ("1", None), "h": ("m", "ft"),
+             "hp": ("s", None)}
+    for curve, (prefix, _, _, desc, _) in CURVES.items():
+        unit, disp = units[curve]
+        lim = (0.0, 1.0) if curve == "throttle" else (None, None)
+        for k in range(TABLE_SIZE):
+            out.append(Var(f"{prefix}_{k}", "Real", "parameter", f"Table knot {k}: {desc}", unit, disp,
+                           t[f"{prefix}_{k}"], *lim))
+    out += [Var(n, "Real", "output", d, u, du) for n, u, du, d in OUTPUTS]
+    out.append(Var("phase", "Integer", "output", "Guidance phase: 1 initial (open-loop table), 3 terminal "
+                   "(Eq. 26 feedback, latched once h >= h_star), 4 cutoff"))
+    out.append(Var("cutoff", "Boolean", "output", "True once V_i >= v_final (latched): throttle 0, the system stops"))
+    return out
+
+
+def _value_references(vars_: list[Var]) -> dict[str, int]:
+    counters: dict[str, int] = {}
+    refs = {}
+    for v in vars_:
+        refs[v.name] = counters.get(v.type, 0)
+        counters[v.type] = refs[v.name] + 1
+    return refs
+
+
+def _num(x: float) -> str:
+    if isinstance(x, bool):
+        return "true" if x else "false"
+    if isinstance(x, int):
+        return str(x)
+    text = repr(float(x))
+    return text[:-2] if text.endswith(".0") else text
+
+
+def _date(timestamp: Optional[_dt.datetime]) -> Optional[str]:
+    if timestamp is None and os.environ.get("SOURCE_DATE_EPOCH"):
+        timestamp = _dt.datetime.fromtimestamp(int(os.environ["SOURCE_DATE_EPOCH"]), _dt.timezone.utc)
+    if timestamp is None:
+        return None
+    if timestamp.tzinfo is None:
+        timestamp = timestamp.replace(tzinfo=_dt.timezone.utc)
+    return timestamp.astimezone(_dt.timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ")
+
+
+def model_description(vars_: list[Var], guid: str = "", date: Optional[str] = None) -> str:
+    """modelDescription.xml text (``guid=""`` and no date: the canonical form hashed into the GUID)."""
+    refs = _value_references(vars_)
+    used_units = sorted({v.unit for v in vars_ if v.unit})
+    date_attr = f'\n    generationDateAndTime="{date}"' if date else ""
+    lines = [
+        '<?xml version="1.0" encoding="UTF-8"?>',
+        '<fmiModelDescription fmiVersion="2.0" modelName="GuidanceC" guid="' + guid + '"',
+        '    description="Guidance computer in C: tabulated open-loop pitch/throttle program in V_i and the '
+        'terminal-phase PD law of Eq. (26)"',
+        '    author="boostsim" version="1.0" generationTool="boostsim (fmus/guidance_c/build.py)"' + date_attr,
+        '    variableNamingConvention="structured" numberOfEventIndicators="0">',
+        f'  <CoSimulation modelIdentifier="{MODEL_IDENTIFIER}" needsExecutionTool="false"'
+        ' canHandleVariableCommunicationStepSize="true" canInterpolateInputs="false" maxOutputDerivativeOrder="0"'
+        ' canRunAsynchronuously="false" canBeInstantiatedOnlyOncePerProcess="false"'
+        ' canNotUseMemoryManagementFunctions="false" canGetAndSetFMUstate="true" canSerializeFMUstate="true"'
+        ' providesDirectionalDerivative="false"/>',
+        "  <UnitDefinitions>",
+    ]
+    for unit in used_units:
+        base, displays = UNITS[unit]
+        attrs = "".join(f' {k}="{e}"' for k, e in base.items())
+        if not displays:
+            lines.append(f'    <Unit name="{unit}"><BaseUnit{attrs}/></Unit>')
+            continue
+        lines.append(f'    <Unit name="{unit}">')
+        lines.append(f"      <BaseUnit{attrs}/>")
+        for name, factor in displays.items():
+            lines.append(f'      <DisplayUnit name="{name}" factor="{_num(factor)}"/>')
+        lines.append("    </Unit>")
+    lines += [
+        "  </UnitDefinitions>",
+        "  <LogCategories>",
+        '    <Category name="logEvents" description="Phase changes: terminal phase, cutoff (when logging is on)"/>',
+        '    <Category name="logStatusWarning" description="Warnings (always reported)"/>',
+        '    <Category name="logStatusError" description="Errors: invalid values, wrong call sequence (always '
+        'reported)"/>',
+        '    <Category name="logAll" description="All messages"/>',
+        "  </LogCategories>",
+        '  <DefaultExperiment startTime="0" stopTime="400" stepSize="0.1"/>',
+        "  <ModelVariables>",
+    ]
+    index: dict[str, int] = {}
+    for i, v in enumerate(vars_, start=1):
+        index[v.name] = i
+        if v.causality == "input":
+            attrs = 'causality="input" variability="continuous"'
+        elif v.causality == "parameter":
+            attrs = 'causality="parameter" variability="fixed" initial="exact"'
+        else:
+            var = "continuous" if v.type == "Real" else "discrete"
+            attrs = f'causality="output" variability="{var}" initial="calculated"'
+        lines.append(f'    <!-- index {i} -->')
+        lines.append(f'    <ScalarVariable name="{v.name}" valueReference="{refs[v.name]}" '
+                     f'description={quoteattr(v.description)} {attrs}>')
+        typed = []
+        if v.start is not None:
+            typed.append(f'start="{_num(v.start) if v.type != "Boolean" else _num(bool(v.start))}"')
+        if v.unit:
+            typed.append(f'unit="{v.unit}"')
+        if v.display_unit:
+            typed.append(f'displayUnit="{v.display_unit}"')
+        if v.minimum is not None:
+            typed.append(f'min="{_num(v.minimum)}"')
+        if v.maximum is not None:
+            typed.append(f'max="{_num(v.maximum)}"')
+        # attribute order of the schema does not matter; keep start first for readability
+        lines.append(f"      <{v.type}{' ' if typed else ''}{' '.join(typed)}/>")
+        lines.append("    </ScalarVariable>")
+    lines.append("  </ModelVariables>")
+    lines.append("  <ModelStructure>")
+    outputs = [v for v in vars_ if v.causality == "output"]
+    lines.append("    <Outputs>")
+    lines += [f'      <Unknown index="{index[v.name]}"/>' for v in outputs]
+    lines.append("    </Outputs>")
+    lines.append("    <InitialUnknowns>")
+    lines += [f'      <Unknown index="{index[v.name]}"/>' for v in outputs]
+    lines.append("    </InitialUnknowns>")
+    lines.append("  </ModelStructure>")
+    lines.append("</fmiModelDescription>")
+    return "\n".join(lines) + "\n"
+
+
+def _guid(vars_: list[Var]) -> str:
+    digest = hashlib.sha256(model_description(vars_).encode()).digest()
+    return "{" + str(uuid.UUID(bytes=digest[:16], version=5)) + "}"
+
+
+def c_header(vars_: list[Var], guid: str) -> str:
+    """``gc_model.h``: the variable table of :func:`variables` for ``guidance_c.c``."""
+    refs = _value_references(vars_)
+    causality = {"input": "GC_INPUT", "parameter": "GC_PARAMETER", "output": "GC_OUTPUT"}
+    out = ["/* Generated by fmus/guidance_c/build.py -- do not edit. */",
+           "#ifndef GC_MODEL_H", "#define GC_MODEL_H", "",
+           f'#define GC_GUID "{guid}"', f"#define GC_N {TABLE_SIZE}",
+           "#define GC_INPUT 0", "#define GC_PARAMETER 1", "#define GC_OUTPUT 2", ""]
+    for type_, tag, ctype in (("Real", "R", "fmi2Real"), ("Integer", "I", "fmi2Integer"),
+                              ("Boolean", "B", "fmi2Boolean")):
+        vs = [v for v in vars_ if v.type == type_]
+        out.append(f"#define GC_N{tag} {len(vs)}")
+        for v in vs:
+            if v.name.startswith("table_") and not v.name.endswith("_0") and v.name != "table_n":
+                continue
+            macro = v.name[:-2] if v.name.startswith("table_") and v.name.endswith("_0") else v.name
+            out.append(f"#define GC_{tag}_{macro} {refs[v.name]}")
+
+        def start(v: Var) -> str:
+            if v.start is None:
+                return "0"
+            if type_ == "Real":
+                return _num(float(v.start)) if "." in _num(float(v.start)) or "e" in _num(float(v.start)) \
+                    else _num(float(v.start)) + ".0"
+            return str(int(v.start))
+
+        out.append(f"static const {ctype} GC_{type_.upper()}_START[GC_N{tag}] = {{")
+        out += [f"    {start(v)}, /* {v.name} */" for v in vs]
+        out.append("};")
+        out.append(f"static const char *const GC_{type_.upper()}_NAMES[GC_N{tag}] = {{")
+        out += [f'    "{v.name}",' for v in vs]
+        out.append("};")
+        out.append(f"static const unsigned char GC_{type_.upper()}_CAUSALITY[GC_N{tag}] = {{")
+        out += [f"    {causality[v.causality]}, /* {v.name} */" for v in vs]
+        out.append("};")
+        out.append("")
+    # the table blocks must be contiguous runs of GC_N value references
+    for prefix in (c[0] for c in CURVES.values()):
+        first = refs[f"{prefix}_0"]
+        if any(refs[f"{prefix}_{k}"] != first + k for k in range(TABLE_SIZE)):
+            raise CBuildError(f"{prefix}_k value references are not contiguous")
+    out.append("#endif")
+    return "\n".join(out) + "\n"
+
+
+def _compiler(cc: Optional[str]) -> str:
+    compiler = cc or os.environ.get("CC") or shutil.which("cc") or shutil.which("gcc")
+    if not compiler:
+        raise CBuildError("a C compiler is needed to build GuidanceC.fmu: install gcc or set CC")
+    return compiler
+
+
+def _fmi_headers() -> Path:
+    try:
+        import fmpy
+    except ImportError as exc:  # pragma: no cover
+        raise CBuildError("fmpy is needed for the FMI 2.0 headers (fmpy/c-code)") from exc
+    path = Path(fmpy.__file__).parent / "c-code"
+    if not (path / "fmi2Functions.h").is_file():
+        raise CBuildError(f"FMI 2.0 headers not found in {path}")
+    return path
+
+
+def _write_zip(path: Path, files: dict[str, bytes]) -> None:
+    tmp = path.with_name(path.name + ".tmp")
+    with zipfile.ZipFile(tmp, "w", compression=zipfile.ZIP_DEFLATED) as zf:
+        for name in sorted(files):
+            info = zipfile.ZipInfo(name, date_time=_ZIP_DATE)
+            info.compress_type = zipfile.ZIP_DEFLATED
+            info.external_attr = (0o755 if name.endswith(".so") else 0o644) << 16
+            info.create_system = 3
+            zf.writestr(info, files[name])
+    os.replace(tmp, path)
+
+
+def build_c_fmu(out_dir: PathLike, cc: Optional[str] = None, *,
+                table: Union[None, PathLike, Mapping[str, float]] = None,
+                timestamp: Optional[_dt.datetime] = None, strict: bool = True) -> Path:
+    """Compile ``guidance_c.c`` and write ``out_dir/GuidanceC.fmu``.
+
+    Args:
+        out_dir: destination folder (created).
+        cc: C compiler (default ``$CC``, else ``cc``/``gcc`` on PATH).
+        table: start values of the table parameters: an .ssv file, or a mapping name -> SI value
+            (default ``ssp/guidance_c_table.ssv``).
+        timestamp: ``generationDateAndTime`` (default ``SOURCE_DATE_EPOCH``; none if unset).
+        strict: raise :class:`CBuildError` if fmpy's validation reports problems.
+
+    Returns:
+        Path of the FMU.
+    """
+    if not (sys.platform.startswith("linux") and platform.machine() in ("x86_64", "AMD64")):
+        raise CBuildError(f"GuidanceC.fmu is built for linux64 only (this is {sys.platform}/{platform.machine()})")
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    vars_ = variables(table)
+    guid = _guid(vars_)
+    md = model_description(vars_, guid, _date(timestamp))
+    compiler = _compiler(cc)
+    with tempfile.TemporaryDirectory(prefix="boostsim_guidance_c_") as tmp:
+        tmpdir = Path(tmp)
+        (tmpdir / "gc_model.h").write_text(c_header(vars_, guid))
+        shutil.copyfile(SOURCE, tmpdir / "guidance_c.c")
+        cmd = [compiler, "-shared", "-fPIC", "-O2", "-s", "-std=c99", "-fvisibility=hidden", "-Wall", "-Wextra",
+               "-Wno-unused-parameter", "-I.", f"-I{_fmi_headers()}", "-o", f"{MODEL_IDENTIFIER}.so",
+               "guidance_c.c", "-lm"]
+        proc = subprocess.run(cmd, cwd=tmpdir, capture_output=True, text=True)
+        if proc.returncode != 0:
+            raise CBuildError(f"compiling GuidanceC failed ({' '.join(cmd)}):\n{proc.stderr}")
+        if proc.stderr.strip():
+            print(proc.stderr, file=sys.stderr)
+        binary = (tmpdir / f"{MODEL_IDENTIFIER}.so").read_bytes()
+    fmu = out_dir / f"{MODEL_IDENTIFIER}.fmu"
+    _write_zip(fmu, {"modelDescription.xml": md.encode("utf-8"),
+                     f"binaries/linux64/{MODEL_IDENTIFIER}.so": binary})
+    if strict:
+        from fmpy.validation import validate_fmu
+
+        problems = validate_fmu(str(fmu))
+        if problems:
+            raise CBuildError(f"{fmu} does not validate:\n" + "\n".join(problems))
+    return fmu
+
+
+def main(argv: Optional[list[str]] = None) -> int:
+    import argparse
+
+    ap = argparse.ArgumentParser(description="Build GuidanceC.fmu")
+    ap.add_argument("out_dir", nargs="?", type=Path, default=REPO / "build")
+    ap.add_argument("--cc", default=None)
+    ap.add_argument("--table", type=Path, default=None, help=f"table .ssv (default {DEFAULT_TABLE})")
+    args = ap.parse_args(argv)
+    try:
+        print(build_c_fmu(args.out_dir, args.cc, table=args.table))
+    except CBuildError as exc:
+        print(f"build: {exc}", file=sys.stderr)
+        return 1
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
