@@ -127,7 +127,11 @@ def test_ssv_values_with_a_unit_are_converted_to_the_fmu_unit(ssp: Path):
 # -- packaging ----------------------------------------------------------------------------------------
 def test_ssp_packaging_is_deterministic_and_loadable(tmp_path: Path, build_dir: Path, ssp: Path):
     fmus = {"Vehicle.fmu": build_dir / "Vehicle.fmu", "Guidance.fmu": build_dir / "Guidance.fmu"}
-    a = package_ssp(SSP_DIR, fmus, tmp_path / "a.ssp")
+    folder = tmp_path / "system"  # a folder with one .ssd (ssp/ may hold other systems' files too)
+    folder.mkdir()
+    for f in [SSD.name, *generate.SETS]:
+        shutil.copy(SSP_DIR / f, folder / f)
+    a = package_ssp(folder, fmus, tmp_path / "a.ssp")
     b = package_ssp(SSD, fmus, tmp_path / "sub" / "b.ssp")
     assert a.read_bytes() == b.read_bytes() == ssp.read_bytes()
     with zipfile.ZipFile(a) as zf:
@@ -143,9 +147,9 @@ def test_ssp_packaging_is_deterministic_and_loadable(tmp_path: Path, build_dir: 
 
 def test_packaging_reports_missing_and_extra_fmus(tmp_path: Path, build_dir: Path):
     with pytest.raises(PackageError, match="Guidance.fmu"):
-        package_ssp(SSP_DIR, {"Vehicle.fmu": build_dir / "Vehicle.fmu"}, tmp_path / "x.ssp")
+        package_ssp(SSD, {"Vehicle.fmu": build_dir / "Vehicle.fmu"}, tmp_path / "x.ssp")
     with pytest.raises(PackageError, match="Other.fmu"):
-        package_ssp(SSP_DIR, {"Vehicle.fmu": build_dir / "Vehicle.fmu", "Guidance.fmu": build_dir / "Guidance.fmu",
+        package_ssp(SSD, {"Vehicle.fmu": build_dir / "Vehicle.fmu", "Guidance.fmu": build_dir / "Guidance.fmu",
                               "Other.fmu": build_dir / "Vehicle.fmu"}, tmp_path / "x.ssp")
     assert not (tmp_path / "x.ssp").exists()
 
