@@ -63,7 +63,7 @@ def test_ssd_and_ssv_conform_to_the_ssp_schemas():
     tree = parse_xml(SSD)
     assert schema_problems(tree, "SystemStructureDescription.xsd", SSD.name) == []
     assert tree.getroot().get("generationTool").startswith("boostsim ")
-    for ssv in sorted(SSP_DIR.glob("*.ssv")):
+    for ssv in (SSP_DIR / f for f in generate.SETS):
         assert schema_problems(parse_xml(ssv), "SystemStructureParameterValues.xsd", ssv.name) == [], ssv
 
 
