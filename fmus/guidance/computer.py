@@ -13,6 +13,7 @@ from dataclasses import dataclass, field
 from enum import IntEnum
 from typing import Callable, Optional
 
+from ..common.units import DEG, FT, PSF
 from . import control, payload
 from .flight_model import OnboardModel
 from .spline import Profile
@@ -39,31 +40,31 @@ class Event(IntEnum):
 class GuidanceSettings:
     """Targets, limits and gains (SI). Defaults are the paper's values (Application)."""
 
-    v_final: float = 26_000.0 * 0.3048
-    h_final: float = 400_000.0 * 0.3048
+    v_final: float = 26_000.0 * FT
+    h_final: float = 400_000.0 * FT
     hp_final: float = 0.0
-    v_junction: float = 5_500.0 * 0.3048  # V_1
-    h1_max: float = 200_000.0 * 0.3048
-    q_max: float = 575.0 * 47.880258980335845
+    v_junction: float = 5_500.0 * FT  # V_1
+    h1_max: float = 200_000.0 * FT
+    q_max: float = 575.0 * PSF
     epsilon: float = 0.01
-    h_star: float = 200_000.0 * 0.3048
-    k1: float = -5e-5 / 0.3048  # rad/m (paper: -5e-5 rad/ft)
+    h_star: float = 200_000.0 * FT
+    k1: float = -5e-5 / FT  # rad/m (paper: -5e-5 rad/ft)
     k2: float = -0.175  # rad/s: per unit of h' = dh/dV_i, which is in s
-    step_h1: float = 5_000.0 * 0.3048
+    step_h1: float = 5_000.0 * FT
     step_h1p: float = 5.0
     tolerance: float = 1e-4
     max_iterations: int = 60
-    theta_min: float = math.radians(-11.5)
-    theta_max: float = math.radians(74.5)
+    theta_min: float = -11.5 * DEG
+    theta_max: float = 74.5 * DEG
     throttle_min: float = 0.3
     mode: str = "scipy"  # "paper": SIGNUM steps (B3); "scipy": bounded L-BFGS-B (docs/guidance.md)
-    h1_guess: float = 160_000.0 * 0.3048
+    h1_guess: float = 160_000.0 * FT
     h1p_guess: float = 5.0
-    deviation_floor: float = 1_000.0 * 0.3048  # m: |h_a - h_des| below this never re-plans
+    deviation_floor: float = 1_000.0 * FT  # m: |h_a - h_des| below this never re-plans
     replan_interval: float = 1.0  # s, minimum time between re-plans
     grid_points: int = 101
     gimbal_penalty: float = 0.5  # cost per rad of mean infeasible gimbal demand (docs/guidance.md)
-    gimbal_margin: float = math.radians(4.0)  # authority kept in reserve for the feedback
+    gimbal_margin: float = 4.0 * DEG  # authority kept in reserve for the feedback
     centrifugal: bool = True  # on-board model with V^2/r in Eq. (14) (docs/guidance.md)
 
     def validate(self) -> None:

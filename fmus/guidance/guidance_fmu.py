@@ -77,6 +77,7 @@ SETTINGS = {
     "deviation_floor": ("m", "ft", "Altitude deviations below this never trigger a re-plan"),
     "replan_interval": ("s", None, "Minimum time between two re-plans"),
     "gimbal_penalty": ("1", None, "Cost per rad of mean gimbal demand outside the limits (0 = the paper's J)"),
+    "gimbal_margin": ("rad", "deg", "Gimbal authority kept in reserve inside each limit when planning"),
 }
 INTEGER_SETTINGS = {
     "max_iterations": "Iteration limit of the profile optimiser",
