@@ -59,6 +59,11 @@ def _parser() -> argparse.ArgumentParser:
                    help="no progress bar (default: shown on a terminal)")
     r.add_argument("--build-dir", default="build", help="where the default system is built (default: build)")
     r.add_argument("--require-orbit", action="store_true", help="exit 1 unless the summary status is 'orbit'")
+    rep = sub.add_parser("report", help="fly the comparison cases, draw the paper's figures, write report.md")
+    rep.add_argument("ssp", nargs="?", help="system (default: <build-dir>/BoostAscent.ssp, built first)")
+    rep.add_argument("--out", default="out/report", help="folder for figures and report.md (default: out/report)")
+    rep.add_argument("--build-dir", default="build", help="where the default system is built (default: build)")
+    rep.add_argument("--workers", type=int, default=2, help="parallel runs (dask processes, default: 2)")
     return p
 
 
@@ -180,10 +185,46 @@ def cmd_run(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def cmd_report(args: argparse.Namespace) -> int:
+    from orchestrator import OrchestratorError
+
+    from . import report
+
+    if args.ssp is None:
+        from .build import BuildError
+        from .build_all import DEFAULT_SYSTEM, build
+        from .ssp_package import PackageError
+
+        try:
+            build(args.build_dir, report=lambda o: o.built and _report_build(o))
+        except (BuildError, PackageError, OSError, ValueError) as e:
+            print(f"error: build failed: {e}", file=sys.stderr)
+            return EXIT_FAILED
+        path = Path(args.build_dir) / DEFAULT_SYSTEM
+    else:
+        path = Path(args.ssp)
+        bad = _check_path(path)
+        if bad:
+            print(f"error: {bad}", file=sys.stderr)
+            return EXIT_USAGE
+    if args.workers < 1:
+        print(f"error: --workers {args.workers}: must be >= 1", file=sys.stderr)
+        return EXIT_USAGE
+    try:
+        md = report.make_report(path, Path(args.out), workers=args.workers,
+                                command="boostsim report " + " ".join(sys.argv[2:]) if sys.argv[1:2] == ["report"]
+                                else "boostsim report")
+    except OrchestratorError as e:
+        _error(e)
+        return EXIT_USAGE
+    print(f"report: {md}")
+    return EXIT_OK
+
+
 def main(argv: Optional[Sequence[str]] = None) -> int:
     args = _parser().parse_args(argv)
     try:
-        return {"build": cmd_build, "validate": cmd_validate, "run": cmd_run}[args.command](args)
+        return {"build": cmd_build, "validate": cmd_validate, "run": cmd_run, "report": cmd_report}[args.command](args)
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)
         return EXIT_INTERRUPTED

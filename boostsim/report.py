@@ -1,0 +1,354 @@
+"""``boostsim report``: fly the cases the comparison needs, draw the paper's figures, tabulate.
+
+Figures in the spirit of the paper's Figs. 9-15 (PNG, paper units) and ``report.md``: each
+number the paper states next to ours. Cases: the nominal mission, the same at half the
+communication step (convergence), an angle-of-attack sweep (Fig. 15, run in parallel with
+dask) and the t = 0 profile optimisation in both optimiser modes (plain Python, no FMI).
+"""
+from __future__ import annotations
+
+import json
+import math
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable, Optional, Sequence
+
+import numpy as np
+
+from fmus.common.units import DEG, FT, LBF, PSF, SLUG
+
+#: the paper's numbers ("Results and Discussion", "Application")
+PAPER = {
+    "h1_initial_ft": 160_000.0,
+    "h1p_initial_s": 0.0,
+    "J_initial": 0.1214,
+    "J_terminal": 0.103,
+    "payload_ratio": 0.08677,
+    "altitude_error_ft": 6_800.0,
+    "throttle_on_ab": 0.82,
+    "q_boundary_dev_pct": 5.0,
+    "alpha15_gain_pct": 7.25,
+    "max_accel_g": 10.0,
+}
+ALPHAS_DEG = (0.0, 2.0, 5.0, 10.0, 15.0)
+
+
+@dataclass
+class Case:
+    """One run of the system: its overrides, step, and what came out."""
+
+    name: str
+    overrides: list[str] = field(default_factory=list)
+    step: Optional[float] = None
+    summary: dict[str, Any] = field(default_factory=dict)
+    signals: dict[str, np.ndarray] = field(default_factory=dict)
+    time: np.ndarray = field(default_factory=lambda: np.zeros(0))
+
+
+def run_case(system_path: Path, name: str, overrides: Sequence[str] = (), step: Optional[float] = None,
+             out_dir: Optional[Path] = None) -> Case:
+    """Fly ``system_path`` once (orchestrator API) and summarise it."""
+    import orchestrator
+
+    from . import mission
+
+    system = orchestrator.load(system_path)
+    try:
+        params = mission.used_parameters(system, list(overrides))
+        result = orchestrator.run(system, step=step, overrides=list(overrides), progress=False,
+                                  out_dir=out_dir, output_name=f"results-{name}" if out_dir else None)
+    finally:
+        system.close()
+    summary = mission.summarize(result, params.get("Vehicle.m0"), params)
+    summary["insertion"] = state_at_velocity(result.time, result.signals, params.get("Guidance.v_final"))
+    return Case(name, list(overrides), step, summary, dict(result.signals), np.asarray(result.time))
+
+
+def _run_case_worker(args: tuple) -> Case:
+    return run_case(*args)
+
+
+def state_at_velocity(t: np.ndarray, signals: dict[str, np.ndarray], v_target: Optional[float]) -> dict[str, Any]:
+    """Vehicle state interpolated to the instant V_i crosses ``v_target`` (the ideal cutoff).
+
+    The engine is cut on the first communication point with V_i >= V_f, up to one step late;
+    interpolating removes that quantisation so that step-size convergence is judged on the
+    trajectory itself.
+    """
+    v = signals.get("Vehicle.V_i")
+    if v is None or v_target is None or not np.any(v >= v_target):
+        return {}
+    k = int(np.argmax(v >= v_target))
+    if k == 0:
+        return {}
+    w = (v_target - v[k - 1]) / (v[k] - v[k - 1])
+
+    def at(name: str) -> float:
+        y = signals[name]
+        return float(y[k - 1] + w * (y[k] - y[k - 1]))
+
+    m0 = float(signals["Vehicle.m"][0])
+    return {"t_s": float(t[k - 1] + w * (t[k] - t[k - 1])), "h_ft": at("Vehicle.h") / FT,
+            "gamma_i_deg": at("Vehicle.gamma_i") / DEG, "payload_ratio": at("Vehicle.m") / m0}
+
+
+def initial_optimum(params: dict[str, Any]) -> dict[str, dict[str, float]]:
+    """h_1, h_1', J of the t = 0 optimisation in both modes, with and without the penalty."""
+    from fmus.guidance import payload
+    from fmus.guidance.computer import GuidanceSettings
+    from fmus.guidance.flight_model import OnboardModel, v_surface
+    from fmus.vehicle import aero
+    from fmus.vehicle.dynamics import VehicleParams
+
+    def pick(component: str, cls: Any) -> dict[str, Any]:
+        names = cls.__dataclass_fields__
+        return {k.split(".", 1)[1]: v for k, v in params.items()
+                if k.startswith(component + ".") and k.split(".", 1)[1] in names}
+
+    vp = VehicleParams(**pick("Guidance", VehicleParams))
+    gs = GuidanceSettings(**pick("Guidance", GuidanceSettings))
+    model = OnboardModel(vp.thrust, vp.m0, vp.isp, vp.g0, vp.alpha, vp.geometry(),
+                         aero.drag_area(vp.m0, vp.drag_c1, vp.drag_c2), vp.rho0, vp.beta, vp.mu, vp.r_earth,
+                         v_surface(vp.omega, vp.r_earth, vp.latitude0), centrifugal=gs.centrifugal)
+    start = (model.v_surface, 0.0, 0.0)
+    out = {}
+    for label, penalty in (("with feasibility penalty", gs.gimbal_penalty), ("paper's J (no penalty)", 0.0)):
+        targets = payload.Targets(**{**gs.targets().__dict__, "gimbal_penalty": penalty})
+        for mode, optimise in (("paper", payload.optimise_signum), ("scipy", payload.optimise_scipy)):
+            t0 = time.perf_counter()
+            r = optimise(start, vp.m0, model, targets, gs.h1_guess, gs.h1p_guess)
+            out[f"{mode}, {label}"] = {"h1_ft": r.h1 / FT, "h1p_s": r.h1p, "J": r.J,
+                                       "iterations": r.iterations, "ms": 1000 * (time.perf_counter() - t0)}
+    return out
+
+
+# -- figures ---------------------------------------------------------------------------------
+def _profiles(case: Case, v_final: float, h_final: float) -> list[tuple[np.ndarray, np.ndarray]]:
+    """Every profile the guidance generated, rebuilt from its recorded knots (Eqs. 8-12)."""
+    from fmus.guidance.spline import Profile
+
+    s = case.signals
+    keys = np.stack([s["Guidance.profile_v0"], s["Guidance.profile_h0"], s["Guidance.profile_hp0"],
+                     s["Guidance.profile_v1"]], axis=1)
+    change = np.flatnonzero(np.any(np.diff(keys, axis=0) != 0, axis=1)) + 1
+    curves = []
+    for i in np.concatenate(([0], change)):
+        v0, h0, hp0, v1 = keys[i]
+        if not v1 > v0:
+            continue
+        if v1 >= v_final - 1e-6:
+            prof = Profile.single(v0, h0, hp0, v_final, h_final, 0.0)
+        else:
+            prof = Profile.two_segment(v0, h0, hp0, v1, s["Guidance.h1"][i], s["Guidance.h1p"][i],
+                                       v_final, h_final, 0.0)
+        v = np.linspace(v0, v_final, 300)
+        curves.append((v, prof.h(v)))
+    return curves
+
+
+def draw_figures(nominal: Case, sweep: list[tuple[float, float]], params: dict[str, Any], out: Path) -> list[Path]:
+    """PNG figures after the paper's Figs. 9-15; returns their paths."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    s, t = nominal.signals, nominal.time
+    v = s["Vehicle.V_i"] / FT
+    cut = np.flatnonzero(s["Guidance.cutoff"] > 0.5)
+    end = int(cut[0]) + 1 if cut.size else v.size
+    v, tt = v[:end], t[:end]
+    sig = {k: np.asarray(x)[:end] for k, x in s.items()}
+    v_final, h_final = params["Guidance.v_final"], params["Guidance.h_final"]
+    q_max = params["Guidance.q_max"]
+    paths = []
+
+    def save(fig, name):
+        path = out / name
+        fig.tight_layout()
+        fig.savefig(path, dpi=110)
+        plt.close(fig)
+        paths.append(path)
+
+    fig, ax = plt.subplots(figsize=(7, 4.5))
+    for i, (pv, ph) in enumerate(_profiles(nominal, v_final, h_final)):
+        ax.plot(pv / FT, ph / FT / 1000, color="0.6", lw=0.8, label="generated spline profiles" if i == 0 else None)
+    ax.plot(v, sig["Vehicle.h"] / FT / 1000, "C0", lw=2, label="simulated vehicle")
+    ax.set(xlabel="inertial velocity V_i (ft/s)", ylabel="altitude (1000 ft)",
+           title="Fig. 9: flight path to LEO, alpha = %.0f deg" % (params["Vehicle.alpha"] / DEG))
+    ax.legend()
+    save(fig, "fig09_altitude_vs_velocity.png")
+
+    fig, ax = plt.subplots(figsize=(7, 4.5))
+    ax.plot(tt, v)
+    ax2 = ax.twinx()
+    ax2.plot(tt, sig["Vehicle.V_i_dot"] / 9.80665, "C1", lw=0.8)
+    ax2.set_ylabel("dV_i/dt (g)", color="C1")
+    ax.set(xlabel="time (s)", ylabel="V_i (ft/s)", title="Fig. 10: inertial velocity")
+    save(fig, "fig10_velocity_vs_time.png")
+
+    fig, ax = plt.subplots(figsize=(7, 4.5))
+    ax.plot(v, sig["Vehicle.gamma_i"] / DEG, label="gamma_i")
+    ax.plot(v, sig["Vehicle.gamma_e"] / DEG, label="gamma_e")
+    ax.set(xlabel="V_i (ft/s)", ylabel="flight-path angle (deg)", title="Fig. 11: flight-path angles")
+    ax.legend()
+    save(fig, "fig11_flight_path_angles.png")
+
+    fig, ax = plt.subplots(figsize=(7, 4.5))
+    ax.plot(v, sig["Guidance.theta_T"] / DEG)
+    for lim in ("theta_min", "theta_max"):
+        ax.axhline(params[f"Guidance.{lim}"] / DEG, color="0.5", ls="--", lw=0.8)
+    ax.set(xlabel="V_i (ft/s)", ylabel="gimbal angle theta_T (deg)", title="Fig. 12: gimbal angle")
+    inset = ax.inset_axes([0.55, 0.55, 0.42, 0.4])
+    early = v <= 5000
+    inset.plot(v[early], sig["Guidance.theta_T"][early] / DEG, lw=0.8)
+    inset.set_title("V_i <= 5,000 ft/s", fontsize=8)
+    inset.tick_params(labelsize=7)
+    save(fig, "fig12_gimbal_angle.png")
+
+    fig, ax = plt.subplots(figsize=(7, 4.5))
+    on_ab = sig["Guidance.phase"] == 2
+    window = v <= max(float(v[on_ab].max()) * 1.6, 6000.0) if on_ab.any() else v <= 8000
+    ve = sig["Vehicle.V_e"]
+    with np.errstate(divide="ignore"):
+        h_q = np.log(2 * q_max / (params["Vehicle.rho0"] * ve**2)) / params["Vehicle.beta"]
+    ax.plot(v[window], sig["Vehicle.h"][window] / FT / 1000, label="vehicle")
+    ax.plot(v[window], h_q[window] / FT / 1000, "k--", lw=0.8, label="q = q_max boundary, Eq. (20)")
+    ax.plot(v[window & on_ab], sig["Vehicle.h"][window & on_ab] / FT / 1000, "C3", lw=3, alpha=0.6,
+            label="flown on the boundary (A-B)")
+    ax2 = ax.twinx()
+    ax2.plot(v[window], sig["Vehicle.q"][window] / PSF, "C2", lw=0.8)
+    ax2.set_ylabel("q (psf)", color="C2")
+    ax.set(xlabel="V_i (ft/s)", ylabel="altitude (1000 ft)", title="Fig. 13: flight path with the q constraint")
+    ax.legend(loc="upper left")
+    save(fig, "fig13_q_boundary.png")
+
+    fig, ax = plt.subplots(figsize=(7, 4.5))
+    ax.plot(v, sig["Vehicle.T"] / LBF / 1e6)
+    ax.set(xlabel="V_i (ft/s)", ylabel="thrust (million lbf)", title="Fig. 14: thrust")
+    save(fig, "fig14_thrust.png")
+
+    fig, ax = plt.subplots(figsize=(7, 4.5))
+    if sweep:
+        a, j = zip(*sweep)
+        ax.plot(a, j, "o-")
+    ax.set(xlabel="angle of attack (deg)", ylabel="payload ratio m_p/m0", title="Fig. 15: payload vs angle of attack")
+    save(fig, "fig15_payload_vs_alpha.png")
+    return paths
+
+
+# -- the table --------------------------------------------------------------------------------
+def _fraction(mask: np.ndarray, where: np.ndarray) -> float:
+    return float(np.count_nonzero(mask & where) / max(np.count_nonzero(where), 1))
+
+
+def comparison(nominal: Case, half_step: Case, sweep: list[tuple[float, float]], t0: dict, params: dict) -> list[tuple]:
+    """Rows (quantity, paper, ours, note)."""
+    s = nominal.summary
+    sig = nominal.signals
+    v = sig["Vehicle.V_i"] / FT
+    theta = sig["Guidance.theta_T"]
+    phase = sig["Guidance.phase"]
+    on_ab = phase == 2
+    lo, hi = params["Guidance.theta_min"], params["Guidance.theta_max"]
+    early = (v < 5000) & (phase < 4)
+    middle = (v >= 5500) & (v <= 12500)
+    alpha_gain = None
+    if sweep:
+        by_alpha = dict(sweep)
+        if 0.0 in by_alpha and 15.0 in by_alpha:
+            alpha_gain = 100 * (by_alpha[15.0] / by_alpha[0.0] - 1)
+    nominal_t0 = t0.get("scipy, with feasibility penalty") or next(iter(t0.values()))
+    paper_t0 = t0.get("paper, paper's J (no penalty)")
+    ins, ins2 = s.get("insertion", {}), half_step.summary.get("insertion", {})
+    rows = [
+        ("status", "orbit", s["status"], "criteria: |h - h_f| <= 7,000 ft, |gamma_i| <= 1 deg, perigee > 300,000 ft"),
+        ("h_1 of the t = 0 profile (ft)", PAPER["h1_initial_ft"], s["h1_initial_ft"], "nominal optimiser (see t = 0 table)"),
+        ("h_1' of the t = 0 profile (s)", PAPER["h1p_initial_s"], s["h1p_initial_s"], ""),
+        ("J predicted at t = 0", PAPER["J_initial"], s["J_initial_predicted"], ""),
+        ("J predicted at t = 0, paper's algorithm and J", PAPER["J_initial"], paper_t0["J"] if paper_t0 else None,
+         "SIGNUM (B3), no feasibility penalty: h_1 = %.0f ft, h_1' = %.1f s" % (paper_t0["h1_ft"], paper_t0["h1p_s"])
+         if paper_t0 else ""),
+        ("J predicted by the terminal segment", PAPER["J_terminal"], s["J_terminal_predicted"], ""),
+        ("payload ratio m_p/m0 flown", PAPER["payload_ratio"], s["payload_ratio"],
+         "%+.1f%% vs the paper" % (100 * (s["payload_ratio"] / PAPER["payload_ratio"] - 1))),
+        ("final altitude error (ft)", PAPER["altitude_error_ft"], s["altitude_error_ft"], ""),
+        ("gamma_i at cutoff (deg)", None, s["gamma_i_cutoff_deg"], "paper: not stated"),
+        ("perigee (ft)", None, s["perigee_ft"], "Hohmann transfer orbit perigee = h_f"),
+        ("throttle on A-B (mean)", PAPER["throttle_on_ab"], float(np.mean(sig["Guidance.throttle"][on_ab])) if on_ab.any() else None,
+         "min %.3f" % s["throttle_min"]),
+        ("max |q - q_max|/q_max on A-B (%)", PAPER["q_boundary_dev_pct"], s["q_boundary_dev_pct"], ""),
+        ("max q (psf)", 575.0, s["q_max_psf"], "limit 575 psf"),
+        ("gimbal at upper limit, V_i < 5,000 ft/s (fraction of time)", "often", _fraction(theta >= hi - 1e-9, early), ""),
+        ("gimbal at lower limit, 5,500-12,500 ft/s (fraction)", "mostly", _fraction(theta <= lo + 1e-9, middle), ""),
+        ("max acceleration (g)", PAPER["max_accel_g"], float(np.max(sig["Vehicle.V_i_dot"]) / 9.80665), "'approaching 10 g'"),
+        ("payload gain at alpha = 15 deg vs 0 (%)", PAPER["alpha15_gain_pct"], alpha_gain, "Fig. 15"),
+        ("re-plans in the initial phase", None, s["replans"], ""),
+        ("step 0.1 -> 0.05 s: altitude at V_f (change, %)", "< 0.1", 100 * abs(ins2["h_ft"] / ins["h_ft"] - 1) if ins and ins2 else None,
+         "interpolated to V_i = V_f"),
+        ("step 0.1 -> 0.05 s: payload ratio at V_f (change)", "< 0.001", abs(ins2["payload_ratio"] - ins["payload_ratio"]) if ins and ins2 else None, ""),
+        ("nominal t = 0 optimum", "", "h_1 = %.0f ft, h_1' = %.2f s" % (nominal_t0["h1_ft"], nominal_t0["h1p_s"]), ""),
+    ]
+    return rows
+
+
+def _fmt(x: Any) -> str:
+    if x is None:
+        return "-"
+    if isinstance(x, float):
+        if abs(x) >= 1000:
+            return f"{x:,.0f}"
+        return f"{x:.4g}"
+    return str(x)
+
+
+def write_markdown(rows: list[tuple], t0: dict, sweep: list, figures: list[Path], command: str, out: Path) -> Path:
+    lines = ["# BoostAscent against the paper", "", f"Made by `{command}`.", "",
+             "| quantity | paper | ours | note |", "|---|---|---|---|"]
+    lines += [f"| {q} | {_fmt(p)} | {_fmt(o)} | {n} |" for q, p, o, n in rows]
+    lines += ["", "## The t = 0 optimisation (plain Python, same parameters)", "",
+              "| optimiser | h_1 (ft) | h_1' (s) | J | iterations | ms |", "|---|---|---|---|---|---|"]
+    lines += [f"| {k} | {v['h1_ft']:,.0f} | {v['h1p_s']:.2f} | {v['J']:.4f} | {v['iterations']} | {v['ms']:.0f} |"
+              for k, v in t0.items()]
+    lines += ["", "## Payload ratio vs angle of attack (Fig. 15)", "", "| alpha (deg) | m_p/m0 |", "|---|---|"]
+    lines += [f"| {a:g} | {j:.5f} |" for a, j in sweep]
+    lines += ["", "## Figures", ""] + [f"![{p.stem}]({p.name})" for p in figures]
+    path = out / "report.md"
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
+def make_report(system_path: Path, out: Path, alphas: Sequence[float] = ALPHAS_DEG, workers: int = 2,
+                command: str = "boostsim report", log: Callable[[str], None] = print) -> Path:
+    """Run every case, draw the figures, write ``report.md``; returns its path."""
+    import dask
+
+    import orchestrator
+
+    from . import mission
+
+    out.mkdir(parents=True, exist_ok=True)
+    system = orchestrator.load(system_path)
+    try:
+        params = mission.used_parameters(system)
+        step = system.step_size
+    finally:
+        system.close()
+    jobs = [(system_path, "nominal", (), None, out), (system_path, "half_step", (), step / 2, None)]
+    for a in alphas:
+        rad = a * DEG
+        jobs.append((system_path, f"alpha{a:g}", (f"Vehicle.alpha={rad!r}", f"Guidance.alpha={rad!r}"), None, None))
+    log(f"flying {len(jobs)} cases (nominal, half step, alpha sweep {list(alphas)} deg) on {workers} workers ...")
+    tasks = [dask.delayed(_run_case_worker)(j) for j in jobs]
+    cases = dask.compute(*tasks, scheduler="processes", num_workers=workers)
+    nominal, half = cases[0], cases[1]
+    sweep = [(a, c.summary["payload_ratio"]) for a, c in zip(alphas, cases[2:])]
+    log("optimising the t = 0 profile in both modes ...")
+    t0 = initial_optimum(params)
+    figures = draw_figures(nominal, sweep, params, out)
+    rows = comparison(nominal, half, sweep, t0, params)
+    (out / "report.json").write_text(json.dumps({"rows": rows, "t0": t0, "sweep": sweep,
+                                                 "nominal": nominal.summary, "half_step": half.summary},
+                                                indent=2, default=str) + "\n")
+    return write_markdown(rows, t0, sweep, figures, command, out)
