@@ -290,6 +290,12 @@ def test_fmu_state_round_trip(fmu):
         g.s.setFMUstate(g.s.deSerializeFMUstate(blob))
         assert g.s.getBoolean([g.vr["cutoff"]]) == [False] and g.real("V_i") == [2000.0]
         g.s.freeFMUstate(state)
+        g.s.reset()  # back to the start values
+        assert g.real("V_i") == [0.0] and g.s.getInteger([g.vr["phase"]]) == [1]
+        g.init({"V_i": 3000.0})
+        g.s.exitInitializationMode()
+        g.s.doStep(0.0, 0.1)
+        assert g.s.getRealStatus(2) == pytest.approx(0.1)  # fmi2LastSuccessfulTime
     finally:
         g.close()
 
@@ -298,7 +304,8 @@ def test_fmu_state_round_trip(fmu):
 # table generator
 # ---------------------------------------------------------------------------------------------
 def _synthetic_run(path: Path, orchestrator: bool) -> None:
-    """A nominal-like run: pad plateau and dip in V_i, a throttle bucket, a terminal jump, cutoff."""
+    """A nominal-like run: pad plateau and dip in V_i, a throttle bucket, a terminal jump, cutoff;
+    in the orchestrator's format the command columns trail the state by one row."""
     t = np.round(np.arange(0.0, 240.0, 0.1), 1)
     v = 463.8 + 0.5 * 33.0 * np.clip(t - 1.0, 0.0, None) ** 1.0 * (1 + t / 60.0)
     v[3:8] = v[3] - 0.01  # on the pad: constant/dipping
@@ -308,7 +315,9 @@ def _synthetic_run(path: Path, orchestrator: bool) -> None:
     phase = np.where(t < 165.0, np.where(throttle < 1.0, 2, 1), 3)
     throttle[-1], phase[-1] = 0.0, 4
     cols = {"time": t, "V_i": v, "h": h, "theta_T": theta, "throttle": throttle, "phase": phase}
-    if orchestrator:
+    if orchestrator:  # the recording at t + h holds the commands computed at t
+        for k in ("theta_T", "throttle", "phase"):
+            cols[k] = np.concatenate([cols[k][:1], cols[k][:-1]])
         header = ["time [s]", "Vehicle.V_i [m/s]", "Vehicle.h [m]", "Guidance.theta_T [rad]",
                   "Guidance.throttle [1]", "Guidance.phase"]
     else:
@@ -323,8 +332,11 @@ def test_make_table_accepts_both_formats(tmp_path):
     a = mt.make_table(tmp_path / "py.csv")
     b = mt.make_table(tmp_path / "results.csv")
     assert a.n == b.n == TABLE_SIZE
-    for name in ("x", "theta", "throttle", "h", "hp"):
+    for name in ("x", "theta", "throttle", "h", "hp"):  # the same once the orchestrator's lag is undone
         assert np.array_equal(getattr(a, name), getattr(b, name)), name
+    assert (a.stats["command_lag"], b.stats["command_lag"]) == (0, 1)
+    c = mt.make_table(tmp_path / "results.csv", command_lag=0)
+    assert not np.array_equal(c.theta, b.theta)
     assert np.all(np.diff(a.x) > 0)
     # knots on both sides of the throttle jumps (q boundary) and the phase change
     assert np.isclose(a.throttle, 0.78, atol=1e-6).sum() >= 2 and np.isclose(a.throttle, 1.0).sum() >= 2
@@ -357,7 +369,7 @@ def test_committed_table_is_schema_valid():
 # ---------------------------------------------------------------------------------------------
 def fly(guidance_fmu: Path, vehicle_fmu: Path, params: dict[str, float | int], dt: float = 0.1,
         t_end: float = 400.0) -> dict[str, float]:
-    g = Slave(guidance_fmu, "Guidance")
+    g = Slave(guidance_fmu, "Guidance", logging_on=True)
     veh = Slave(vehicle_fmu, "Vehicle")
     try:
         veh.init()
@@ -386,7 +398,7 @@ def fly(guidance_fmu: Path, vehicle_fmu: Path, params: dict[str, float | int], d
         assert not any(status >= fmi2Error for status, _ in g.messages + veh.messages), g.messages + veh.messages
         return {"t": t, "cutoff": bool(cutoff), "h_ft": nav["h"] / FT, "gamma_deg": nav["gamma_i"] / DEG,
                 "V_fps": nav["V_i"] / FT, "m_slug": nav["m"] / SLUG, "q_max_psf": q_max / PSF,
-                "h_err_ft": (nav["h"] - h_des) / FT, "phases": phases}
+                "h_err_ft": (nav["h"] - h_des) / FT, "phases": phases, "log": [m for _, m in g.messages]}
     finally:
         g.close()
         veh.close()
@@ -405,3 +417,44 @@ def test_closed_loop_reaches_orbit(fmu, vehicle_fmu):
     assert r["q_max_psf"] <= 650.0
     assert abs(r["h_err_ft"]) <= 2_000.0
     assert r["phases"] == {1, 3, 4}
+    assert any(m.startswith("terminal phase at t = ") for m in r["log"]), r["log"]
+    assert any(m.startswith("cutoff at t = ") for m in r["log"]), r["log"]
+
+
+def test_c_host_without_python(fmu, vehicle_fmu, tmp_path):
+    """GuidanceC + Vehicle in the project's plain C host (tests/chost/host.c, clean environment,
+    Jacobi coupling: one more step of delay than the Gauss-Seidel loop above)."""
+    import subprocess
+
+    import fmpy
+
+    cc = shutil.which("cc") or shutil.which("gcc")
+    if cc is None:
+        pytest.skip("no C compiler")
+    host = tmp_path / "host"
+    subprocess.run([cc, "-O2", f"-I{Path(fmpy.__file__).parent / 'c-code'}", "-o", str(host),
+                    str(REPO / "tests" / "chost" / "host.c"), "-ldl"], check=True)
+    dirs = {}
+    for name, path in (("G", fmu), ("V", vehicle_fmu)):
+        dirs[name] = tmp_path / name
+        with zipfile.ZipFile(path) as zf:
+            zf.extractall(dirs[name])
+    gvr = {v.name: v.valueReference for v in read_model_description(str(fmu)).modelVariables}
+    vvr = {v.name: v.valueReference for v in read_model_description(str(vehicle_fmu)).modelVariables}
+    conn = [f"V.{vvr[n]} G.{gvr[n]}" for n in NAV] + [f"G.{gvr[n]} V.{vvr[n]}" for n in ("theta_T", "throttle")]
+    (tmp_path / "conn.txt").write_text("\n".join(conn) + "\n")
+    proc = subprocess.run([str(host), "--fmu", "V", str(dirs["V"]), "-", "-", "--fmu", "G", str(dirs["G"]), "-", "-",
+                           "--connections", str(tmp_path / "conn.txt"), "--get", f"V.{vvr['h']}",
+                           "--get", f"V.{vvr['gamma_i']}", "--get", f"G.b{gvr['cutoff']}", "--steps", "2600"],
+                          env={}, capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr
+    rows = []
+    for line in proc.stdout.splitlines():
+        try:
+            rows.append([float(c) for c in line.split()])
+        except ValueError:
+            continue
+    first = next(r for r in rows if len(r) == 4 and r[3] == 1.0)
+    t, h, gamma = first[:3]
+    print(f"\nC host (Jacobi): cutoff at t={t:.1f} s h={h / FT:.0f} ft gamma_i={gamma / DEG:.3f} deg")
+    assert t < 400.0 and abs(h / FT - 400_000.0) <= 5_000.0 and abs(gamma / DEG) <= 1.0

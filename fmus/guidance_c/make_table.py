@@ -27,7 +27,13 @@ Choices (and why):
   time), so that the nominal's short command spikes and step-to-step chattering enter with their
   time-averaged effect instead of as point values. theta is clipped to the gimbal limits,
   throttle to [0, 1].
-* Cutoff rows (phase 4, throttle 0) are dropped.
+* Cutoff rows (phase 4 or cutoff true: throttle 0) are dropped.
+* Alignment: the table pairs each navigation state with the command computed *from* it. The Python
+  nominal CSV has them on the same row; the orchestrator records after each macro step
+  ``t -> t + h`` the vehicle state at ``t + h`` next to the commands computed at ``t`` (guidance
+  first in the Gauss-Seidel order), so its ``Guidance.*`` columns are shifted back by one row
+  (``command_lag = 1``, chosen automatically from the ``Guidance.`` column names; ``--command-lag``
+  overrides).
 
 Input CSVs accepted (header names, optional ``" [unit]"`` suffixes are checked against SI):
 
@@ -81,11 +87,15 @@ COLUMNS: dict[str, tuple[tuple[str, ...], Optional[str], bool]] = {
     "theta_T": (("theta_T_rad", "Guidance.theta_T", "theta_T"), "rad", True),
     "throttle": (("throttle", "Guidance.throttle"), "1", True),
     "phase": (("phase", "Guidance.phase"), None, False),
+    "cutoff": (("cutoff", "Guidance.cutoff"), None, False),
     "h_des": (("h_des_m", "Guidance.h_des", "h_des"), "m", False),
     "hp_des": (("hp_des_s", "Guidance.hp_des", "hp_des"), "s", False),
     "h_dot": (("h_dot_mps", "Vehicle.h_dot", "h_dot"), "m/s", False),
     "V_i_dot": (("V_i_dot_mps2", "Vehicle.V_i_dot", "V_i_dot"), "m/s2", False),
 }
+
+#: columns computed by the guidance (shifted by ``command_lag`` rows); the others are navigation
+COMMAND_COLUMNS = ("theta_T", "throttle", "phase", "cutoff", "h_des", "hp_des")
 
 #: table curve -> (parameter prefix, display unit, SI per display unit, description, tolerance for knot choice)
 CURVES = {
@@ -156,6 +166,11 @@ _HEADER = re.compile(r"^\s*(?P<name>[^\[]+?)\s*(?:\[(?P<unit>[^\]]*)\])?\s*$")
 
 def read_results(path: Path) -> dict[str, np.ndarray]:
     """Canonical columns (see :data:`COLUMNS`) of a results CSV as float arrays."""
+    return _read_csv(path)[0]
+
+
+def _read_csv(path: Path) -> tuple[dict[str, np.ndarray], bool]:
+    """(columns, True if the commands are the orchestrator's component-qualified Guidance.* columns)."""
     path = Path(path)
     with path.open(newline="") as f:
         rows = list(csv.reader(f))
@@ -179,7 +194,16 @@ def read_results(path: Path) -> dict[str, np.ndarray]:
         if unit not in (None, "") and si_unit is not None and unit != si_unit:
             raise TableError(f"{path}: column {hit!r} is in [{unit}], expected [{si_unit}]")
         out[key] = data[:, i]
-    return out
+    return out, "Guidance.theta_T" in index
+
+
+def align(cols: dict[str, np.ndarray], command_lag: int) -> dict[str, np.ndarray]:
+    """Pair row k of the navigation columns with row k + command_lag of the command columns."""
+    if command_lag == 0:
+        return dict(cols)
+    if command_lag < 0:
+        raise TableError(f"command_lag must be >= 0, not {command_lag}")
+    return {key: v[command_lag:] if key in COMMAND_COLUMNS else v[:-command_lag] for key, v in cols.items()}
 
 
 # ---------------------------------------------------------------------------------------------
@@ -233,12 +257,22 @@ def select_knots(x: np.ndarray, curves: dict[str, np.ndarray], mandatory: Sequen
     return knots
 
 
-def make_table(path: Path, size: int = TABLE_SIZE, reference: str = "trajectory") -> Table:
-    """Build the table from a results CSV (see the module docstring for the method)."""
-    cols = read_results(path)
+def make_table(path: Path, size: int = TABLE_SIZE, reference: str = "trajectory",
+               command_lag: Optional[int] = None) -> Table:
+    """Build the table from a results CSV (see the module docstring for the method).
+
+    ``command_lag``: rows by which the command columns trail the navigation state they were
+    computed from; None: 1 for the orchestrator's ``Guidance.*`` columns, else 0.
+    """
+    raw_cols, qualified = _read_csv(path)
+    if command_lag is None:
+        command_lag = 1 if qualified else 0
+    cols = align(raw_cols, command_lag)
     keep = np.isfinite(cols["V_i"]) & np.isfinite(cols["theta_T"]) & np.isfinite(cols["throttle"])
     if "phase" in cols:
         keep &= cols["phase"] != 4
+    if "cutoff" in cols:
+        keep &= cols["cutoff"] == 0
     idx = np.flatnonzero(keep)
     # strictly increasing V_i: keep samples above the running maximum
     v = cols["V_i"][idx]
@@ -287,6 +321,7 @@ def make_table(path: Path, size: int = TABLE_SIZE, reference: str = "trajectory"
         c = np.concatenate([[0.0], np.cumsum(err)])
         stats[f"{name}_rms_err"] = float(np.sqrt(np.mean(err ** 2)))
         stats[f"{name}_max_window_err"] = float(np.max(np.abs(c[w:] - c[:-w]) / w))
+    stats["command_lag"] = float(command_lag)
     return Table(kx, fitted["theta"], fitted["throttle"], fitted["h"], fitted["hp"],
                  source=Path(path).name + " (sha256 " + hashlib.sha256(Path(path).read_bytes()).hexdigest()[:16] + ")",
                  reference=reference, stats=stats)
@@ -307,7 +342,7 @@ def ssv_text(table: Table, size: int = TABLE_SIZE) -> str:
     lines = [
         '<?xml version="1.0" encoding="UTF-8"?>',
         f"<!-- Generated by fmus/guidance_c/make_table.py from {table.source}: {table.n} knots in V_i, "
-        f"reference {table.reference}. -->",
+        f"reference {table.reference}, command lag {int(s.get('command_lag', 0))} row(s). -->",
         f"<!-- Table vs the {int(s['rows'])} rows used (V_i {s['v_first']:.1f}..{s['v_last']:.1f} m/s): worst 2 s mean "
         f"error theta {s['theta_max_window_err'] / DEG:.3f} deg, throttle {s['throttle_max_window_err']:.4f}, "
         f"h {s['h_max_window_err']:.1f} m, h' {s['hp_max_window_err']:.3f} s; RMS error theta "
@@ -379,9 +414,11 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     ap.add_argument("-o", "--output", type=Path, default=DEFAULT_OUTPUT, help="the .ssv to write")
     ap.add_argument("--knots", type=int, default=TABLE_SIZE, help=f"knots to use (<= {TABLE_SIZE})")
     ap.add_argument("--reference", choices=("trajectory", "profile"), default="trajectory")
+    ap.add_argument("--command-lag", type=int, default=None,
+                    help="rows by which the commands trail the state (default: 1 for orchestrator results, else 0)")
     args = ap.parse_args(argv)
     try:
-        table = make_table(args.csv, args.knots, args.reference)
+        table = make_table(args.csv, args.knots, args.reference, args.command_lag)
         args.output.write_text(ssv_text(table))
     except (TableError, OSError) as exc:
         print(f"make_table: {exc}", file=sys.stderr)
