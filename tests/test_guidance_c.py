@@ -2,10 +2,11 @@
 generator, and a closed-loop flight with the Python Vehicle.fmu.
 
 Closed-loop tolerances (stated from what it achieves with ssp/guidance_c_table.ssv made from the
-Python-guidance nominal run, m0 = 20,000 slug, Isp = 405 s; 0.1 s Gauss-Seidel, guidance first):
-cutoff at t = 246.6 s with h = 399,489 ft, gamma_i = 0.457 deg, V_i = 26,027 ft/s, q_max reached
-602 psf (the nominal's own overshoot of the 575 psf limit). Asserted: cutoff before 400 s,
-|h - 400,000 ft| <= 5,000 ft, |gamma_i| <= 1 deg, q <= 650 psf.
+Python-guidance nominal run /tmp/nominal_py.csv of 12 Dec, m0 = 20,000 slug, Isp = 405 s; 0.1 s
+Gauss-Seidel, guidance first): cutoff at t = 249.2 s with h = 398,910 ft, gamma_i = 0.316 deg,
+V_i = 26,029 ft/s, q_max reached 578 psf (limit 575 psf, only in the tabulated throttle) -- the
+nominal itself ends at 398,910 ft / 0.318 deg. In the C host (Jacobi): 398,919 ft / 0.301 deg.
+Asserted: cutoff before 400 s, |h - 400,000 ft| <= 5,000 ft, |gamma_i| <= 1 deg, q <= 650 psf.
 """
 from __future__ import annotations
 

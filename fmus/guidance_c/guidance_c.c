@@ -202,11 +202,15 @@ static void gc_law(gc_instance *m) {
     r[GC_R_delta_theta] = dtheta;
 }
 
-/* in initialisation mode the outputs follow the inputs (latches start afresh) */
+/* in initialisation mode the outputs follow the inputs (latches start afresh; no event messages:
+ * they are reported once, when initialisation mode is left) */
 static void gc_refresh_init(gc_instance *m) {
     if (m->s.mode == ST_INIT) {
+        int logging_on = m->logging_on;
+        m->logging_on = 0;
         gc_reset_latches(&m->s);
         gc_law(m);
+        m->logging_on = logging_on;
     }
 }
 
