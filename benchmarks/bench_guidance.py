@@ -1,0 +1,168 @@
+"""Median wall time of the guidance computer's work: one re-plan and one ordinary step.
+
+Usage::
+
+    python benchmarks/bench_guidance.py [--repeat 7] [--steps 500] [--fly]
+
+Re-plan: ``GuidanceComputer.plan`` (multi-start choice + optimiser, Appendix B) in both modes,
+``paper`` (SIGNUM steps, Eq. B3) and ``scipy`` (L-BFGS-B), from representative states:
+
+- launch: on the pad, the first plan (no previous profile);
+- q exit: leaving the q boundary at ~3,700 ft/s and ~76,000 ft;
+- past V_1: ~6,500 ft/s and ~178,000 ft (the junction moves ahead of the vehicle);
+
+the later two re-plan warm-started from a profile planned at launch, as in flight. Each repeat
+re-plans a fresh copy of the same computer. Ordinary step: ``GuidanceComputer.step`` on the
+current profile with no re-plan (initial phase, Eq. 17; terminal phase, Eq. 17 + PD of Eq. 26),
+timed over ``--steps`` calls per repeat. The medians over ``--repeat`` repeats are printed.
+
+The states are fixed (taken from a paper-mode closed-loop flight of the default vehicle, with
+this repository at the time of writing); ``--fly`` takes them instead from a fresh closed-loop
+flight of the plain-Python Vehicle + GuidanceComputer (paper mode, 0.1 s steps).
+"""
+from __future__ import annotations
+
+import argparse
+import copy
+import dataclasses
+import math
+import statistics
+import sys
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from fmus.common.units import FT  # noqa: E402
+from fmus.guidance.computer import GuidanceComputer, GuidanceSettings, Navigation, Phase  # noqa: E402
+from fmus.guidance.flight_model import OnboardModel, v_surface  # noqa: E402
+from fmus.vehicle import aero  # noqa: E402
+from fmus.vehicle.dynamics import Vehicle, VehicleParams  # noqa: E402
+
+#: Navigation(t, h, V_i, gamma_i, V_e, gamma_e, m, q, h_dot, V_i_dot) from a reference flight
+FIXED_STATES = {
+    "q exit": Navigation(117.2, 23_212.95, 1_128.444, 0.417721, 727.888, 0.680167, 178_205.5, 23_095.87, 457.786, 9.03024),
+    "past V_1": Navigation(164.6, 54_235.80, 1_982.218, 0.313847, 1_544.072, 0.407507, 125_118.4, 3_040.17, 611.950, 31.6324),
+    "terminal": Navigation(175.9, 61_002.33, 2_365.821, 0.248340, 1_915.394, 0.308466, 112_462.6, 2_165.34, 581.509, 36.2803),
+}
+
+
+def onboard_model(p: VehicleParams) -> OnboardModel:
+    return OnboardModel(p.thrust, p.m0, p.isp, p.g0, p.alpha, p.geometry(), aero.drag_area(p.m0, p.drag_c1, p.drag_c2),
+                        p.rho0, p.beta, p.mu, p.r_earth, v_surface(p.omega, p.r_earth, p.latitude0))
+
+
+def navigation(o) -> Navigation:
+    return Navigation(o.t, o.altitude, o.v_inertial, o.gamma_inertial, o.v_earth, o.gamma_earth, o.mass,
+                      o.dynamic_pressure, o.h_dot, o.v_inertial_dot)
+
+
+def fly_states(model: OnboardModel, params: VehicleParams) -> dict[str, Navigation]:
+    veh = Vehicle(params)
+    gc = GuidanceComputer(model, GuidanceSettings(mode="paper"))
+    conditions = {"q exit": lambda n, c: n.v_i >= 3_700 * FT, "past V_1": lambda n, c: n.v_i >= 6_500 * FT,
+                  "terminal": lambda n, c: c.phase == Phase.TERMINAL}
+    states: dict[str, Navigation] = {}
+    for _ in range(5_000):
+        nav = navigation(veh.observe())
+        c = gc.step(nav)
+        for name, cond in conditions.items():
+            if name not in states and cond(nav, c):
+                states[name] = nav
+        if len(states) == len(conditions) or c.cutoff:
+            break
+        veh.step(0.1, c.theta_t, c.throttle)
+    missing = set(conditions) - set(states)
+    if missing:
+        raise SystemExit(f"the flight did not reach {sorted(missing)}")
+    return states
+
+
+def hp_of(nav: Navigation) -> float:
+    return nav.h_dot / nav.v_dot if nav.v_dot > 1e-6 else 0.0
+
+
+def median_ms(samples: list[float]) -> float:
+    return 1e3 * statistics.median(samples)
+
+
+def bench_replans(model: OnboardModel, pad: Navigation, states: dict[str, Navigation], repeat: int) -> dict:
+    rows = {}
+    for mode in ("paper", "scipy"):
+        fresh = GuidanceComputer(model, GuidanceSettings(mode=mode))
+        warm = copy.deepcopy(fresh)
+        assert warm.plan(pad, 0.0)
+        cases = [("launch", fresh, pad)] + [(name, warm, states[name]) for name in ("q exit", "past V_1")]
+        for name, base, nav in cases:
+            times, ok = [], True
+            for _ in range(repeat):
+                gc = copy.deepcopy(base)
+                t0 = time.perf_counter()
+                ok &= gc.plan(nav, hp_of(nav) if name != "launch" else 0.0)
+                times.append(time.perf_counter() - t0)
+            rows[(mode, name)] = (median_ms(times), min(times) * 1e3, max(times) * 1e3, ok, gc.cmd.J_predicted)
+    return rows
+
+
+def bench_steps(model: OnboardModel, pad: Navigation, states: dict[str, Navigation], repeat: int, steps: int) -> dict:
+    rows = {}
+    # initial phase: fly the launch profile 300 m/s into the climb, on the profile (no re-plan)
+    gc = GuidanceComputer(model, GuidanceSettings(mode="paper"))
+    gc.step(pad)
+    v = pad.v_i + 300.0
+    prof = gc.profile
+    on = dataclasses.replace(pad, t=20.0, v_i=v, h=float(prof.h(v)), v_dot=8.0, h_dot=8.0 * float(prof.dh(v)),
+                             q=10_000.0, mass=0.9 * pad.mass)
+    # terminal phase: plan the terminal segment at h*, then step 50 m/s further on it
+    term = GuidanceComputer(model, GuidanceSettings(mode="paper"))
+    term.step(pad)
+    nav_t = states["terminal"]
+    term.step(nav_t)
+    assert term.cmd.phase == Phase.TERMINAL
+    v_t = nav_t.v_i + 50.0
+    on_t = dataclasses.replace(nav_t, t=nav_t.t + 1.5, v_i=v_t, h=float(term.profile.h(v_t)),
+                               h_dot=nav_t.v_dot * float(term.profile.dh(v_t)))
+    for name, base, nav in (("initial (Eq. 17)", gc, on), ("terminal (Eq. 17 + 26)", term, on_t)):
+        times = []
+        for _ in range(repeat):
+            c = copy.deepcopy(base)
+            profile, replans = c.profile, c.cmd.replans
+            t0 = time.perf_counter()
+            for k in range(steps):
+                c.step(nav)
+            times.append((time.perf_counter() - t0) / steps)
+            assert c.profile is profile and c.cmd.replans == replans, "an ordinary step re-planned"
+            assert math.isfinite(c.cmd.theta_t)
+        rows[name] = (median_ms(times), min(times) * 1e3, max(times) * 1e3)
+    return rows
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--repeat", type=int, default=7, help="repeats (median over them, >= 5 recommended)")
+    ap.add_argument("--steps", type=int, default=500, help="ordinary steps timed per repeat")
+    ap.add_argument("--fly", action="store_true", help="take the states from a fresh closed-loop flight")
+    args = ap.parse_args(argv)
+    params = VehicleParams()
+    model = onboard_model(params)
+    pad = navigation(Vehicle(params).observe())
+    states = fly_states(model, params) if args.fly else FIXED_STATES
+    print(f"states ({'fresh flight' if args.fly else 'fixed'}):")
+    for name, nav in [("launch", pad)] + list(states.items()):
+        print(f"  {name:9s} t={nav.t:6.1f} s  V_i={nav.v_i / FT:7.0f} ft/s  h={nav.h / FT:8.0f} ft  "
+              f"m={nav.mass / params.m0:5.3f} m0  h'={hp_of(nav):5.1f} s")
+    replans = bench_replans(model, pad, states, args.repeat)
+    steps = bench_steps(model, pad, states, args.repeat, args.steps)
+    print(f"\nre-plan (GuidanceComputer.plan), median of {args.repeat}:")
+    print(f"  {'mode':6s} {'state':9s} {'median ms':>10s} {'min ms':>8s} {'max ms':>8s}  ok    J")
+    for (mode, name), (med, lo, hi, ok, j) in replans.items():
+        print(f"  {mode:6s} {name:9s} {med:10.1f} {lo:8.1f} {hi:8.1f}  {str(ok):5s} {j:.4f}")
+    print(f"\nordinary step (GuidanceComputer.step, no re-plan), {args.steps} steps x {args.repeat}:")
+    print(f"  {'phase':24s} {'median ms':>10s} {'min ms':>8s} {'max ms':>8s}")
+    for name, (med, lo, hi) in steps.items():
+        print(f"  {name:24s} {med:10.3f} {lo:8.3f} {hi:8.3f}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
