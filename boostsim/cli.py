@@ -64,6 +64,10 @@ def _parser() -> argparse.ArgumentParser:
     rep.add_argument("--out", default="out/report", help="folder for figures and report.md (default: out/report)")
     rep.add_argument("--build-dir", default="build", help="where the default system is built (default: build)")
     rep.add_argument("--workers", type=int, default=2, help="parallel runs (dask processes, default: 2)")
+    from .regress import add_arguments as _regress_arguments
+
+    _regress_arguments(sub.add_parser("regress", help="re-run the regression cases, compare every signal "
+                                                      "with its reference in a tube (pyfunnel)"))
     return p
 
 
@@ -221,10 +225,17 @@ def cmd_report(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def cmd_regress(args: argparse.Namespace) -> int:
+    from . import regress
+
+    return regress.main(args)
+
+
 def main(argv: Optional[Sequence[str]] = None) -> int:
     args = _parser().parse_args(argv)
     try:
-        return {"build": cmd_build, "validate": cmd_validate, "run": cmd_run, "report": cmd_report}[args.command](args)
+        return {"build": cmd_build, "validate": cmd_validate, "run": cmd_run, "report": cmd_report,
+                "regress": cmd_regress}[args.command](args)
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)
         return EXIT_INTERRUPTED
