@@ -71,6 +71,18 @@ def _guard(hook: str, function: Callable[..., Any], fallback: Callable[[tuple], 
     return wrapper
 
 
+def _locking_fixed_parameters(function: Callable[..., Any]) -> Callable[..., Any]:
+    """After a successful exitInitializationMode, fixed parameters are read-only."""
+
+    @functools.wraps(function)
+    def wrapper(self: "FmuAdapter", *args: Any) -> Any:
+        result = function(self, *args)
+        self._fixed_locked = True
+        return result
+
+    return wrapper
+
+
 class FmuAdapter(Fmi2Slave):
     """Base class of the project's Python FMUs."""
 
@@ -86,6 +98,8 @@ class FmuAdapter(Fmi2Slave):
             function = cls.__dict__.get(hook)
             if function is not None and not getattr(function, "_fmi_guarded", False):
                 fallback = (lambda args: True) if hook == "do_step" else (lambda args: None)
+                if hook == "exit_initialization_mode":
+                    function = _locking_fixed_parameters(function)
                 setattr(cls, hook, _guard(hook, function, fallback))
 
     # -- guarded value access -------------------------------------------------------------
@@ -141,8 +155,23 @@ class FmuAdapter(Fmi2Slave):
             kwargs["getter"] = getter
         if setter is not None:
             kwargs["setter"] = setter
-        self.register_variable(_TYPES[type_](name, **kwargs))
+        var = _TYPES[type_](name, **kwargs)
+        self.register_variable(var)
         self._specs[name] = VariableSpec(unit, display_unit, minimum, maximum)
+        if causality == "parameter" and variability == "fixed" and var.setter is not None:
+            var.setter = self._fixed_setter(name, var.setter)
+
+    def _fixed_setter(self, name: str, setter: Callable[[Any], None]) -> Callable[[Any], None]:
+        """FMI 2.0: a fixed parameter may not change after initialisation (fmi2Error, named)."""
+
+        def guarded(value: Any) -> None:
+            if getattr(self, "_fixed_locked", False):
+                message = f"{name} is a fixed parameter: it cannot be set after initialisation (value {value!r})"
+                self.log_error(message)
+                raise FmuInputError(message)
+            setter(value)
+
+        return guarded
 
     # -- errors ----------------------------------------------------------------------------
     def log_error(self, message: str) -> None:
