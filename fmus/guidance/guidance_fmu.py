@@ -13,7 +13,7 @@ from dataclasses import fields
 
 from pythonfmu import DefaultExperiment
 
-from fmus.common.adapter import FmuAdapter
+from fmus.common.adapter import FmuAdapter, FmuInputError
 from fmus.guidance.computer import Commands, GuidanceComputer, GuidanceSettings, Navigation, Phase
 from fmus.guidance.flight_model import OnboardModel, v_surface
 from fmus.vehicle import aero
@@ -175,11 +175,15 @@ class Guidance(FmuAdapter):
         if self.optimizer not in (0, 1):
             raise ValueError(f"optimizer = {self.optimizer!r} must be 0 (paper) or 1 (scipy)")
         values["mode"] = "paper" if self.optimizer == 0 else "scipy"
-        settings = GuidanceSettings(**values)
-        settings.validate()
-        vp = {f.name: getattr(self, f.name) for f in fields(VehicleParams) if f.name in MODEL_PARAMETERS}
-        params = VehicleParams(**vp)
-        params.validate()
+        try:
+            settings = GuidanceSettings(**values)
+            settings.validate()
+            vp = {f.name: getattr(self, f.name) for f in fields(VehicleParams) if f.name in MODEL_PARAMETERS}
+            params = VehicleParams(**vp)
+            params.validate()
+        except ValueError as exc:
+            self.log_error(f"Guidance parameter rejected: {exc}")
+            raise FmuInputError(str(exc)) from exc
         model = OnboardModel(params.thrust, params.m0, params.isp, params.g0, params.alpha, params.geometry(),
                              aero.drag_area(params.m0, params.drag_c1, params.drag_c2), params.rho0, params.beta,
                              params.mu, params.r_earth, v_surface(params.omega, params.r_earth, params.latitude0),

@@ -12,7 +12,7 @@ from dataclasses import fields
 
 from pythonfmu import DefaultExperiment
 
-from fmus.common.adapter import FmuAdapter
+from fmus.common.adapter import FmuAdapter, FmuInputError
 from fmus.vehicle.dynamics import Observation, Vehicle as VehicleModel, VehicleParams
 
 # parameter name -> (unit, display unit, description)
@@ -159,7 +159,7 @@ class Vehicle(FmuAdapter):
             params.validate()
         except ValueError as exc:
             self.log_error(f"Vehicle parameter rejected: {exc}")
-            raise
+            raise FmuInputError(str(exc)) from exc  # already logged: once, naming the parameter
         self.model.set_params(params)
         self.obs = self.model.observe()
         self._initialized = True
