@@ -7,13 +7,17 @@ when its output exists and the hash of its inputs, of the outputs of the targets
 its ``salt`` equals the one recorded in ``<build>/.boostsim-build.json`` by its last build (and the
 output still has the recorded hash). ``force=True`` rebuilds everything.
 
-Adding a target (e.g. a C guidance FMU and a second system)::
+Adding a target (e.g. another guidance FMU and a second system)::
 
     from boostsim.build_all import TARGETS, Target, files_under, ssp_target
-    TARGETS.append(Target("GuidanceC.fmu", inputs=lambda: files_under(ROOT / "fmus/guidance_c"),
-                          make=lambda out, deps: my_c_build(out)))
-    TARGETS.append(ssp_target("BoostAscentC.ssp", ROOT / "ssp/BoostAscentC.ssd",
-                              {"Guidance.fmu": "GuidanceC.fmu", "Vehicle.fmu": "Vehicle.fmu"}))
+    TARGETS.append(Target("MyGuidance.fmu", inputs=lambda: files_under(ROOT / "fmus/my_guidance"),
+                          make=lambda out, deps: my_build(out)))
+    TARGETS.append(ssp_target("MyAscent.ssp", ROOT / "ssp/my/MyAscent.ssd",
+                              {"MyGuidance.fmu": "MyGuidance.fmu", "Vehicle.fmu": "Vehicle.fmu"}))
+
+The registry builds ``GuidanceC.fmu`` (the C guidance, ``fmus/guidance_c``, with the system C
+compiler) and ``BoostAscent-CGuidance.ssp`` (``ssp/cguidance/BoostAscent-CGuidance.ssd``: the
+nominal system with ``GuidanceC.fmu`` as the component ``Guidance``) that way.
 
 ``make(out_dir, deps)`` gets the build folder and ``{needed target name: its output path}`` and
 returns the path it wrote (normally ``out_dir / target.name``).
@@ -104,8 +108,22 @@ def python_fmu_target(name: str, script: PathLike, package: PathLike = ROOT / "f
                   make=make, salt=_python_salt(), description=f"FMU from {script.relative_to(ROOT) if script.is_relative_to(ROOT) else script}")
 
 
+def bound_files(ssd: PathLike) -> list[Path]:
+    """The parameter files an ``.ssd`` binds (``ssd:ParameterBinding/@source``, e.g. ``../vehicle.ssv``)."""
+    from lxml import etree
+
+    ssd = Path(ssd)
+    try:
+        root = etree.parse(str(ssd), etree.XMLParser(resolve_entities=False, no_network=True)).getroot()
+    except (OSError, etree.XMLSyntaxError):
+        return []  # the packager reports it
+    tag = "{http://ssp-standard.org/SSP1/SystemStructureDescription}ParameterBinding"
+    return [ssd.parent / b.get("source") for b in root.iter(tag) if b.get("source")]
+
+
 def ssp_target(name: str, ssd: PathLike, fmus: Mapping[str, str]) -> Target:
-    """An ``.ssp`` from one ``.ssd`` (its folder's .ssv files are inputs) and FMU targets by source name."""
+    """An ``.ssp`` from one ``.ssd`` (its folder's .ssv files and the ones it binds elsewhere are
+    inputs) and FMU targets by source name."""
     ssd = Path(ssd)
 
     def make(out_dir: Path, deps: dict[str, Path]) -> Path:
@@ -113,9 +131,56 @@ def ssp_target(name: str, ssd: PathLike, fmus: Mapping[str, str]) -> Target:
 
         return package_ssp(ssd, {src: deps[target] for src, target in fmus.items()}, out_dir / name)
 
-    return Target(name, inputs=lambda: [ssd, *sorted(ssd.parent.glob("*.ssv")), ROOT / "boostsim" / "ssp_package.py"],
+    def inputs() -> list[Path]:
+        here = sorted(ssd.parent.glob("*.ssv"))
+        resolved = {p.resolve() for p in here}
+        elsewhere = [p for p in bound_files(ssd) if p.resolve() not in resolved]
+        return [ssd, *here, *elsewhere, ROOT / "boostsim" / "ssp_package.py"]
+
+    return Target(name, inputs=inputs,
                   make=make, needs=tuple(dict.fromkeys(fmus.values())),
                   description=f"SSP from {ssd.relative_to(ROOT) if ssd.is_relative_to(ROOT) else ssd}")
+
+
+def _c_salt() -> str:
+    """The C compiler (path and ``--version``) and fmpy (its FMI 2.0 headers are compiled in)."""
+    import shutil
+    import subprocess
+    from importlib.metadata import PackageNotFoundError, version
+
+    cc = os.environ.get("CC") or shutil.which("cc") or shutil.which("gcc") or "none"
+    try:
+        cc_version = subprocess.run([cc, "--version"], capture_output=True, text=True, timeout=30).stdout
+        cc_version = cc_version.splitlines()[0] if cc_version else ""
+    except (OSError, subprocess.SubprocessError):
+        cc_version = "unavailable"
+    try:
+        fmpy_version = version("fmpy")
+    except PackageNotFoundError:
+        fmpy_version = "missing"
+    return f"cc={cc} ({cc_version}) fmpy={fmpy_version} SOURCE_DATE_EPOCH={os.environ.get('SOURCE_DATE_EPOCH', '')}"
+
+
+def c_guidance_target(name: str = "GuidanceC.fmu") -> Target:
+    """``GuidanceC.fmu`` with :func:`fmus.guidance_c.build.build_c_fmu` (system C compiler, default table)."""
+    sources = ROOT / "fmus" / "guidance_c"
+    table = ROOT / "ssp" / "guidance_c_table.ssv"  # the table start values compiled in
+
+    def make(out_dir: Path, deps: dict[str, Path]) -> Path:
+        from fmus.guidance_c.build import CBuildError, build_c_fmu
+
+        from .build import BuildError
+
+        try:
+            path = build_c_fmu(out_dir)
+        except CBuildError as e:
+            raise BuildError(str(e)) from None
+        if path.name != name:
+            raise RuntimeError(f"build_c_fmu built {path.name}, expected {name}")
+        return path
+
+    return Target(name, inputs=lambda: files_under(sources, table, ROOT / "fmus" / "common" / "units.py"),
+                  make=make, salt=_c_salt(), description="FMU from fmus/guidance_c (C compiler)")
 
 
 #: everything ``boostsim build`` makes, in any order (dependencies are resolved by ``needs``)
@@ -124,6 +189,9 @@ TARGETS: list[Target] = [
     python_fmu_target("Guidance.fmu", ROOT / "fmus" / "guidance" / "guidance_fmu.py"),
     ssp_target("BoostAscent.ssp", ROOT / "ssp" / "BoostAscent.ssd",
                {"Guidance.fmu": "Guidance.fmu", "Vehicle.fmu": "Vehicle.fmu"}),
+    c_guidance_target("GuidanceC.fmu"),
+    ssp_target("BoostAscent-CGuidance.ssp", ROOT / "ssp" / "cguidance" / "BoostAscent-CGuidance.ssd",
+               {"GuidanceC.fmu": "GuidanceC.fmu", "Vehicle.fmu": "Vehicle.fmu"}),
 ]
 #: the system ``boostsim run`` flies when no SSP is given
 DEFAULT_SYSTEM = "BoostAscent.ssp"
