@@ -64,6 +64,7 @@ def _parser() -> argparse.ArgumentParser:
     rep.add_argument("--out", default="out/report", help="folder for figures and report.md (default: out/report)")
     rep.add_argument("--build-dir", default="build", help="where the default system is built (default: build)")
     rep.add_argument("--workers", type=int, default=2, help="parallel runs (dask processes, default: 2)")
+    rep.add_argument("--markdown", help="also write the table here (e.g. docs/results.md), figure links relative")
     from .regress import add_arguments as _regress_arguments
 
     _regress_arguments(sub.add_parser("regress", help="re-run the regression cases, compare every signal "
@@ -216,6 +217,7 @@ def cmd_report(args: argparse.Namespace) -> int:
         return EXIT_USAGE
     try:
         md = report.make_report(path, Path(args.out), workers=args.workers,
+                                markdown_copy=Path(args.markdown) if args.markdown else None,
                                 command="boostsim report " + " ".join(sys.argv[2:]) if sys.argv[1:2] == ["report"]
                                 else "boostsim report")
     except OrchestratorError as e:

@@ -32,6 +32,9 @@ PAPER = {
     "max_accel_g": 10.0,
 }
 ALPHAS_DEG = (0.0, 2.0, 5.0, 10.0, 15.0)
+#: relative Isp perturbations of the alpha sweep: the adaptive re-planning makes the flown J
+#: sensitive to tiny changes (discrete re-plan instants), so each point is a small ensemble
+ENSEMBLE = (-1e-6, 0.0, 1e-6)
 
 
 @dataclass
@@ -217,6 +220,7 @@ def draw_figures(nominal: Case, sweep: list[tuple[float, float]], params: dict[s
     ax.plot(v[window], h_q[window] / FT / 1000, "k--", lw=0.8, label="q = q_max boundary, Eq. (20)")
     ax.plot(v[window & on_ab], sig["Vehicle.h"][window & on_ab] / FT / 1000, "C3", lw=3, alpha=0.6,
             label="flown on the boundary (A-B)")
+    ax.set_ylim(bottom=0.0)
     ax2 = ax.twinx()
     ax2.plot(v[window], sig["Vehicle.q"][window] / PSF, "C2", lw=0.8)
     ax2.set_ylabel("q (psf)", color="C2")
@@ -231,8 +235,10 @@ def draw_figures(nominal: Case, sweep: list[tuple[float, float]], params: dict[s
 
     fig, ax = plt.subplots(figsize=(7, 4.5))
     if sweep:
-        a, j = zip(*sweep)
-        ax.plot(a, j, "o-")
+        a, j, lo, hi = (np.array(x) for x in zip(*sweep))
+        ax.errorbar(a, j, yerr=[j - lo, hi - j], fmt="o-", capsize=4,
+                    label="mean, and range over Isp perturbations of 1e-6")
+        ax.legend()
     ax.set(xlabel="angle of attack (deg)", ylabel="payload ratio m_p/m0", title="Fig. 15: payload vs angle of attack")
     save(fig, "fig15_payload_vs_alpha.png")
     return paths
@@ -256,7 +262,7 @@ def comparison(nominal: Case, half_step: Case, sweep: list[tuple[float, float]],
     middle = (v >= 5500) & (v <= 12500)
     alpha_gain = None
     if sweep:
-        by_alpha = dict(sweep)
+        by_alpha = {a: j for a, j, *_ in sweep}
         if 0.0 in by_alpha and 15.0 in by_alpha:
             alpha_gain = 100 * (by_alpha[15.0] / by_alpha[0.0] - 1)
     nominal_t0 = t0.get("scipy, with feasibility penalty") or next(iter(t0.values()))
@@ -303,7 +309,8 @@ def _fmt(x: Any) -> str:
     return str(x)
 
 
-def write_markdown(rows: list[tuple], t0: dict, sweep: list, figures: list[Path], command: str, out: Path) -> Path:
+def write_markdown(rows: list[tuple], t0: dict, sweep: list, figures: list[Path], command: str, out: Path,
+                   copy_to: Optional[Path] = None) -> Path:
     lines = ["# BoostAscent against the paper", "", f"Made by `{command}`.", "",
              "| quantity | paper | ours | note |", "|---|---|---|---|"]
     lines += [f"| {q} | {_fmt(p)} | {_fmt(o)} | {n} |" for q, p, o, n in rows]
@@ -311,16 +318,27 @@ def write_markdown(rows: list[tuple], t0: dict, sweep: list, figures: list[Path]
               "| optimiser | h_1 (ft) | h_1' (s) | J | iterations | ms |", "|---|---|---|---|---|---|"]
     lines += [f"| {k} | {v['h1_ft']:,.0f} | {v['h1p_s']:.2f} | {v['J']:.4f} | {v['iterations']} | {v['ms']:.0f} |"
               for k, v in t0.items()]
-    lines += ["", "## Payload ratio vs angle of attack (Fig. 15)", "", "| alpha (deg) | m_p/m0 |", "|---|---|"]
-    lines += [f"| {a:g} | {j:.5f} |" for a, j in sweep]
+    lines += ["", "## Payload ratio vs angle of attack (Fig. 15)", "",
+              f"Each alpha is flown {len(ENSEMBLE)} times with Isp (vehicle and guidance) perturbed by "
+              f"{', '.join(f'{e:+g}' for e in ENSEMBLE)} (relative): the spread is the sensitivity of the adaptive "
+              "re-planning to its discrete re-plan instants, not noise in the co-simulation (which is deterministic).",
+              "", "| alpha (deg) | m_p/m0 (mean) | min | max |", "|---|---|---|---|"]
+    lines += [f"| {a:g} | {j:.5f} | {lo:.5f} | {hi:.5f} |" for a, j, lo, hi in sweep]
     lines += ["", "## Figures", ""] + [f"![{p.stem}]({p.name})" for p in figures]
     path = out / "report.md"
     path.write_text("\n".join(lines) + "\n")
+    if copy_to is not None:  # e.g. docs/results.md, with the figure links relative to it
+        import os
+
+        rel = os.path.relpath(out.resolve(), copy_to.resolve().parent)
+        text = "\n".join(lines).replace("](fig", f"]({rel}/fig")
+        copy_to.write_text(text + "\n")
     return path
 
 
 def make_report(system_path: Path, out: Path, alphas: Sequence[float] = ALPHAS_DEG, workers: int = 2,
-                command: str = "boostsim report", log: Callable[[str], None] = print) -> Path:
+                command: str = "boostsim report", log: Callable[[str], None] = print,
+                markdown_copy: Optional[Path] = None) -> Path:
     """Run every case, draw the figures, write ``report.md``; returns its path."""
     import dask
 
@@ -336,14 +354,23 @@ def make_report(system_path: Path, out: Path, alphas: Sequence[float] = ALPHAS_D
     finally:
         system.close()
     jobs = [(system_path, "nominal", (), None, out), (system_path, "half_step", (), step / 2, None)]
+    isp = params["Vehicle.isp"]
     for a in alphas:
         rad = a * DEG
-        jobs.append((system_path, f"alpha{a:g}", (f"Vehicle.alpha={rad!r}", f"Guidance.alpha={rad!r}"), None, None))
+        for k, eps in enumerate(ENSEMBLE):
+            jobs.append((system_path, f"alpha{a:g}-{k}", (f"Vehicle.alpha={rad!r}", f"Guidance.alpha={rad!r}",
+                                                         f"Vehicle.isp={isp * (1 + eps)!r}",
+                                                         f"Guidance.isp={isp * (1 + eps)!r}"), None, None))
     log(f"flying {len(jobs)} cases (nominal, half step, alpha sweep {list(alphas)} deg) on {workers} workers ...")
     tasks = [dask.delayed(_run_case_worker)(j) for j in jobs]
     cases = dask.compute(*tasks, scheduler="processes", num_workers=workers)
     nominal, half = cases[0], cases[1]
-    sweep = [(a, c.summary["payload_ratio"]) for a, c in zip(alphas, cases[2:])]
+    runs = cases[2:]
+    n = len(ENSEMBLE)
+    sweep = []
+    for i, a in enumerate(alphas):
+        js = [c.summary["payload_ratio"] for c in runs[i * n:(i + 1) * n] if c.summary["payload_ratio"] is not None]
+        sweep.append((a, float(np.mean(js)), float(np.min(js)), float(np.max(js))))
     log("optimising the t = 0 profile in both modes ...")
     t0 = initial_optimum(params)
     figures = draw_figures(nominal, sweep, params, out)
@@ -351,4 +378,4 @@ def make_report(system_path: Path, out: Path, alphas: Sequence[float] = ALPHAS_D
     (out / "report.json").write_text(json.dumps({"rows": rows, "t0": t0, "sweep": sweep,
                                                  "nominal": nominal.summary, "half_step": half.summary},
                                                 indent=2, default=str) + "\n")
-    return write_markdown(rows, t0, sweep, figures, command, out)
+    return write_markdown(rows, t0, sweep, figures, command, out, markdown_copy)
