@@ -62,9 +62,9 @@ import argparse
 import math
 import sys
 import tempfile
-from dataclasses import dataclass, fields
+from dataclasses import fields
 from pathlib import Path
-from typing import Any, Iterable, Optional
+from typing import Any, Iterable, NamedTuple, Optional
 from xml.sax.saxutils import quoteattr
 
 HERE = Path(__file__).resolve().parent
@@ -100,8 +100,7 @@ SETS: dict[str, tuple[tuple[str, ...], Optional[tuple[str, ...]], str]] = {
 
 
 
-@dataclass(frozen=True)
-class Variant:
+class Variant(NamedTuple):  # not a dataclass: the tests load this file without registering it as a module
     """The nominal system with another FMU as the component ``Guidance`` (see the module docstring)."""
 
     system: str  # system name (and .ssd file stem)
