@@ -201,8 +201,8 @@ class GuidanceComputer:
             c.phase, c.cutoff, c.throttle = Phase.CUTOFF, True, 0.0
             return c
         if self.profile is None:
-            if not self.plan(nav, 0.0):
-                return c
+            if nav.t - self._last_plan_t < s.replan_interval or not self.plan(nav, 0.0):
+                return c  # no profile yet: hold the initial command, retry after replan_interval
             c.J_initial = c.J_predicted
         if c.phase in (Phase.INITIAL, Phase.Q_BOUNDARY) and nav.h >= s.h_star:
             c.phase = Phase.TERMINAL

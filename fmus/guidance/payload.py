@@ -329,7 +329,8 @@ def optimise_scipy(start: Start, m_start: float, model: OnboardModel, targets: T
     x0 = np.array(_clip(start, targets, h1, h1p)) / scale
     x0 = np.array([min(max(x0[i], bounds[i][0]), bounds[i][1]) for i in range(2)])
     res = optimize.minimize(cost, x0, method="L-BFGS-B", bounds=bounds,
-                            options={"maxiter": min(targets.max_iterations, 15), "maxfun": 45, "eps": 1e-3, "ftol": 1e-6})
+                            options={"maxiter": min(targets.max_iterations, 15), "maxfun": 45, "eps": 1e-3,
+                                     "ftol": 1e-9, "gtol": 1e-7})
     a, b = float(res.x[0] * scale[0]), float(res.x[1] * scale[1])
     prof = build_profile(start, targets, a, b)
     ev = cache.get((a, b)) or evaluate(prof, model, m_start, targets)
