@@ -8,9 +8,12 @@
 * a guidance FMU that lacks a required output of the contract (``theta_T``, ``throttle``, ``cutoff``:
   ``docs/guidance-icd.md``) is rejected when the system is loaded, naming the signal.
 
-Measured (0.1 s Gauss-Seidel, guidance first): nominal cutoff t = 249.9 s, h = 398,904 ft,
-gamma_i = 0.334 deg, m/m0 = 0.0863; C guidance t = 249.3 s, h = 398,925 ft, gamma_i = 0.316 deg,
-m/m0 = 0.0886 (``docs/swap-guidance.md``).
+* a guidance FMU whose names differ from the contract flies once the .ssd maps them.
+
+Measured (``boostsim run``, 0.1 s Gauss-Seidel, guidance first; Guidance.fmu of a65f107): nominal
+cutoff t = 249.6 s, h = 398,924 ft, gamma_i = 0.317 deg, m/m0 = 0.0875 (13.8 s wall); C guidance
+t = 249.3 s, h = 398,925 ft, gamma_i = 0.316 deg, m/m0 = 0.0886 (0.8 s wall) -- docs/swap-guidance.md.
+Asserted: the orbit criteria of boostsim.mission, 240 s < t_cutoff < 260 s, 0.08 < m/m0 < 0.1.
 """
 from __future__ import annotations
 
@@ -281,3 +284,45 @@ def test_guidance_without_a_required_output_is_rejected_at_load(build_dir: Path,
     assert not (out / "results.csv").exists()
     with pytest.raises(orchestrator.SspError):
         orchestrator.run(ssp, progress=False)
+
+
+def with_renamed_variable(fmu: Path, old: str, new: str, out: Path) -> Path:
+    """A copy of ``fmu`` whose variable ``old`` is called ``new`` (a tool with its own naming)."""
+    with zipfile.ZipFile(fmu) as zf:
+        files = {i.filename: zf.read(i) for i in zf.infolist()}
+    root = etree.fromstring(files["modelDescription.xml"])
+    (var,) = [v for v in root.iter("ScalarVariable") if v.get("name") == old]
+    var.set("name", new)
+    files["modelDescription.xml"] = etree.tostring(root, xml_declaration=True, encoding="UTF-8")
+    out.parent.mkdir(parents=True, exist_ok=True)
+    with zipfile.ZipFile(out, "w", zipfile.ZIP_DEFLATED) as zf:
+        for name, data in files.items():
+            zf.writestr(name, data)
+    return out
+
+
+def test_other_names_are_mapped_in_the_ssd(build_dir: Path, tmp_path: Path):
+    """docs/swap-guidance.md, "names differ": the FMU calls the gimbal command ``pitch_cmd``; the .ssd
+    declares that connector and connects it to Vehicle.theta_T -- the flight is bit-identical."""
+    import shutil
+
+    fmu = with_renamed_variable(build_dir / "GuidanceC.fmu", "theta_T", "pitch_cmd", tmp_path / "fmu" / "GuidanceC.fmu")
+    work = tmp_path / "ssp"
+    shutil.copytree(SSP_DIR, work, ignore=shutil.ignore_patterns("*.py", "__pycache__"))
+    ssd = work / "cguidance" / VARIANT_SSD.name
+    text = ssd.read_text()
+    for a, b in (('<ssd:Connector name="theta_T" kind="output"', '<ssd:Connector name="pitch_cmd" kind="output"'),
+                 ('startElement="Guidance" startConnector="theta_T"', 'startElement="Guidance" startConnector="pitch_cmd"')):
+        assert text.count(a) == 1
+        text = text.replace(a, b)
+    ssd.write_text(text)
+    fmus = {"GuidanceC.fmu": fmu, "Vehicle.fmu": build_dir / "Vehicle.fmu"}
+    unmapped = package_ssp(VARIANT_SSD, fmus, tmp_path / "unmapped.ssp")
+    problems = orchestrator.validate(unmapped)
+    assert problems and all("theta_T" in p for p in problems), problems
+    mapped = package_ssp(ssd, fmus, tmp_path / "mapped.ssp")
+    assert orchestrator.validate(mapped) == []
+    a, b = orchestrator.run(mapped, progress=False), orchestrator.run(build_dir / VARIANT, progress=False)
+    assert a.ok and a.stop_reason == b.stop_reason and a.steps == b.steps
+    assert a.signals["Vehicle.h"].tobytes() == b.signals["Vehicle.h"].tobytes()
+    assert a.signals["Guidance.pitch_cmd"].tobytes() == b.signals["Guidance.theta_T"].tobytes()
