@@ -208,7 +208,9 @@ def test_validate_exit_codes(tmp_path: Path, build_dir: Path, ssp: Path, capsys)
 def test_cli_build_is_incremental_and_plain_run_uses_it(tmp_path: Path, build_dir: Path, capsys):
     assert main(["build", "--out", str(build_dir)]) == 0
     out = capsys.readouterr().out
-    assert out.count("up to date") == 3 and "built" not in out
+    from boostsim.build_all import TARGETS
+
+    assert out.count("up to date") == len(TARGETS) and "built" not in out
     assert main(["run", "--build-dir", str(build_dir), "--stop-time", "0.5", "--out", str(tmp_path),
                  "--no-progress"]) == 0
     out = capsys.readouterr().out

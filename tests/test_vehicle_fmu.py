@@ -219,6 +219,33 @@ def test_vacuum_coast_conserves_energy_and_angular_momentum(slave):
     assert s.get("T", "L", "D") == [0.0, 0.0, 0.0]
 
 
+def test_kepler_orbit_one_period_through_fmu(slave):
+    """Issue evidence: thrust off above the atmosphere (no air), started in orbit through the
+    initial_* parameters, one full period at a 0.1 s communication step: relative drift of the
+    specific energy and angular momentum below 1e-8; the orbit closes."""
+    s = slave()
+    mu, r = 3.986004418e14, 6378137.0 + 400_000 * 0.3048
+    v = math.sqrt(mu / r) * 1.02  # slightly elliptic: perigee at the start
+    s.init(initial_altitude=400_000 * 0.3048, initial_speed=v, initial_flight_path_angle=0.0, rho0=0.0,
+           omega=0.0)
+    s.set(throttle=0.0, theta_T=0.0)
+    e0, h0 = s.get("energy", "angular_momentum")
+    period = 2 * math.pi * math.sqrt((-mu / (2 * e0)) ** 3 / mu)
+    s.step(int(round(period / DT)))
+    e, h = s.get("energy", "angular_momentum")
+    assert abs(e / e0 - 1) < 1e-8 and abs(h / h0 - 1) < 1e-8, (e / e0 - 1, h / h0 - 1)
+    assert abs(s.get("h")[0] - 400_000 * 0.3048) < 50.0  # back at perigee (within the 0.1 s rounding)
+    assert not s.flag("impact")
+
+
+def test_start_in_flight_needs_a_speed(slave):
+    s = slave()
+    s.set(initial_altitude=1000.0)
+    with pytest.raises(Exception):
+        s.init()
+    assert any("initial_speed" in m for _, m in s.messages)
+
+
 def test_alpha_set_after_initialization_takes_effect(slave):
     """alpha is tunable: set at t = 0 after fmi2ExitInitializationMode it must act like a start value
     (it was silently ignored until the first step, fixed in vehicle_fmu._set_alpha)."""

@@ -39,6 +39,9 @@ class VehicleParams:
     latitude0: float = 0.0  # rad, launch site (paper: L = lambda = 0)
     longitude0: float = 0.0  # rad
     max_substep: float = 0.025  # s, RK4 sub-step inside a communication step
+    initial_altitude: float = 0.0  # m; > 0 starts in flight instead of on the pad
+    initial_speed: float = 0.0  # m/s, inertial, heading east (used with initial_altitude > 0)
+    initial_flight_path_angle: float = 0.0  # rad, inertial, above the local horizontal
 
     def validate(self) -> None:
         """Raise ValueError naming the first non-physical parameter and its value."""
@@ -57,6 +60,12 @@ class VehicleParams:
             raise ValueError(f"beta = {self.beta!r} must be < 0 (density falls with altitude)")
         if not 0.0 <= self.burnout_mass_ratio < 1.0:
             raise ValueError(f"burnout_mass_ratio = {self.burnout_mass_ratio!r} must be in [0, 1)")
+        if self.initial_altitude < 0.0 or self.initial_speed < 0.0:
+            raise ValueError(f"initial_altitude = {self.initial_altitude!r}, initial_speed = {self.initial_speed!r}: "
+                             "must be >= 0")
+        if self.initial_altitude > 0.0 and self.initial_speed <= 0.0:
+            raise ValueError(f"initial_speed = {self.initial_speed!r} must be > 0 when starting in flight "
+                             f"(initial_altitude = {self.initial_altitude!r})")
         if abs(self.latitude0) >= math.radians(89.0):
             raise ValueError(f"latitude0 = {self.latitude0!r} rad: launch due east is undefined near a pole")
         self.geometry().validate()
@@ -123,13 +132,21 @@ class Vehicle:
         self.reset()
 
     def reset(self) -> None:
-        """At rest on the surface at the launch site (Appendix A, t = 0), full mass."""
+        """At rest on the surface at the launch site (Appendix A, t = 0), full mass; or, with
+        ``initial_altitude`` > 0, in flight there with the given inertial speed and angle."""
         p = self.params
-        r = earth.position_on_surface(p.latitude0, p.longitude0, p.r_earth)
-        v = earth.earth_rate_cross(r, p.omega)
+        in_flight = p.initial_altitude > 0.0
+        r = earth.position_on_surface(p.latitude0, p.longitude0, p.r_earth + p.initial_altitude)
+        if in_flight:  # for studies that start above the pad (e.g. an orbit, to check the integrator)
+            east = earth.earth_to_navigation_matrix(p.latitude0, p.longitude0)[1]
+            up = earth.unit(r)
+            cg, sg = math.cos(p.initial_flight_path_angle), math.sin(p.initial_flight_path_angle)
+            v = tuple(p.initial_speed * (cg * east[i] + sg * up[i]) for i in range(3))
+        else:
+            v = earth.earth_rate_cross(r, p.omega)
         self.t = 0.0
         self.state = [*r, *v, p.m0]
-        self.lifted_off = False
+        self.lifted_off = in_flight
         self.impacted = False
         self.burned_out = False
         self._drag_area = aero.drag_area(p.m0, p.drag_c1, p.drag_c2)

@@ -37,6 +37,9 @@ PARAMETERS = {
     "latitude0": ("rad", "deg", "Geocentric latitude of the launch site"),
     "longitude0": ("rad", "deg", "Longitude of the launch site"),
     "max_substep": ("s", None, "Largest RK4 sub-step inside one communication step"),
+    "initial_altitude": ("m", "ft", "Start altitude; 0 = at rest on the pad (the mission), > 0 = in flight"),
+    "initial_speed": ("m/s", "ft/s", "Start inertial speed, heading east (only with initial_altitude > 0)"),
+    "initial_flight_path_angle": ("rad", "deg", "Start inertial flight-path angle (only with initial_altitude > 0)"),
 }
 
 # output name -> (Observation attribute, unit, display unit, description)
