@@ -112,6 +112,14 @@ def test_variant_ssd_differs_from_the_nominal_only_in_guidance():
     assert generate.drift() == []
 
 
+def test_variant_files_conform_to_the_ssp_schemas():
+    from orchestrator.ssp import parse_xml, schema_problems
+
+    assert schema_problems(parse_xml(VARIANT_SSD), "SystemStructureDescription.xsd", VARIANT_SSD.name) == []
+    for ssv in sorted(VARIANT_SSD.parent.glob("*.ssv")):
+        assert schema_problems(parse_xml(ssv), "SystemStructureParameterValues.xsd", ssv.name) == [], ssv
+
+
 def test_generator_output_is_committed():
     """``python ssp/generate.py`` would write exactly the committed variant files (no drift in bytes)."""
     files = generate.generate()
