@@ -74,13 +74,19 @@ def summarize(result: Any, m0_kg: Optional[float] = None, params: Optional[Mappi
         result: the :class:`orchestrator.RunResult`.
         m0_kg: initial mass for ``payload_ratio`` (default ``params["Vehicle.m0"]``).
         params: parameter values used (:func:`used_parameters`); ``Guidance.h_final`` and
-            ``Guidance.q_max`` are required for the altitude error and the q-boundary deviation.
+            ``Guidance.q_max`` give the targets, else the nominal mission's values are used.
     """
     params = dict(params or {})
     if m0_kg is None:
         m0_kg = params.get("Vehicle.m0")
-    h_f = params.get("Guidance.h_final")
-    q_lim = params.get("Guidance.q_max")
+    # the mission's targets: what the guidance was given, else (a flight-software FMU that does
+    # not expose them, e.g. GuidanceC) the mission's nominal values (the paper's, docs/guidance.md)
+    from fmus.guidance.computer import GuidanceSettings
+
+    nominal = GuidanceSettings()
+    target_source = "Guidance parameters" if "Guidance.h_final" in params else "nominal mission (GuidanceSettings)"
+    h_f = params.get("Guidance.h_final", nominal.h_final)
+    q_lim = params.get("Guidance.q_max", nominal.q_max)
     sig = result.signals
     n = len(result.time)
 
@@ -167,6 +173,7 @@ def summarize(result: Any, m0_kg: Optional[float] = None, params: Optional[Mappi
         "stop_reason": result.stop_reason,
         "reference": {"m0_slug": None if not m0_kg else m0_kg / SLUG,
                       "h_final_ft": None if h_f is None else h_f / FT,
+                      "targets_from": target_source,
                       "q_max_limit_psf": None if q_lim is None else q_lim / PSF,
                       "run_status": result.status},
         "criteria": criteria,

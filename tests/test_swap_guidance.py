@@ -228,8 +228,6 @@ def test_cli_runs_the_variant(build_dir: Path, tmp_path: Path):
     assert (out / "results.csv").read_text().splitlines()[0].count("Guidance.delta_theta") == 1
 
 
-@pytest.mark.xfail(strict=True, reason="boostsim/mission.py takes the target h_f from the parameter "
-                   "Guidance.h_final, which GuidanceC.fmu has not: the CLI summary reports 'altitude error nan'")
 def test_cli_summary_of_the_variant_is_orbit(build_dir: Path, tmp_path: Path):
     assert main(["run", str(build_dir / VARIANT), "--out", str(tmp_path), "--no-progress",
                  "--require-orbit"]) == 0
