@@ -124,6 +124,14 @@ def cmd_validate(args: argparse.Namespace) -> int:
         print(f"error: {bad}", file=sys.stderr)
         return EXIT_USAGE
     problems = orchestrator.validate(path)
+    if not problems and path.suffix.lower() != ".fmu":
+        from . import contract
+
+        system = orchestrator.load(path)
+        try:
+            problems = contract.check(system)
+        finally:
+            system.close()
     for problem in problems:
         print(problem)
     print(f"{path}: {'valid' if not problems else f'{len(problems)} problem(s)'}")
@@ -158,6 +166,14 @@ def cmd_run(args: argparse.Namespace) -> int:
         system = orchestrator.load(path)
     except OrchestratorError as e:
         _error(e)
+        return EXIT_USAGE
+    from . import contract
+
+    broken = contract.check(system)
+    if broken:
+        system.close()
+        for problem in broken:
+            print(f"error: {problem}", file=sys.stderr)
         return EXIT_USAGE
     try:
         params = mission.used_parameters(system, args.overrides)  # also validates --set
