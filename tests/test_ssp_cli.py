@@ -237,7 +237,7 @@ def test_short_run_writes_results_and_summary(tmp_path: Path, ssp: Path, capsys)
     assert summary["steps"] == 50 and summary["h_cutoff_ft"] > 0
     assert summary["reference"] == {"m0_slug": pytest.approx(generate.python_defaults()["Vehicle"]["m0"] / 14.59390293720636),
                                     "h_final_ft": pytest.approx(400_000), "q_max_limit_psf": pytest.approx(575),
-                                    "run_status": "ok"}
+                                    "targets_from": "Guidance parameters", "run_status": "ok"}
     assert set(summary["criteria"]) == {"stopped_on_cutoff", "altitude_error_ft", "gamma_i_deg", "perigee_ft"}
     assert "failed: no cutoff" in capsys.readouterr().out
 
