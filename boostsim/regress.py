@@ -27,10 +27,11 @@ Each case is run with :func:`orchestrator.run` and every recorded signal is comp
 reference by :func:`pyfunnel.compareAndReport`: a tube around the reference with the half-widths
 ``max(atoly, ltoly*|y|, rtoly*range(y))`` in y and ``atolx`` in time (``tolerances.toml``: a
 ``[default]`` table, ``[signals."PATTERN"]`` tables matched with :mod:`fnmatch` in file order,
-later ones win, and per-case ``[cases.NAME.default]`` / ``[cases.NAME.signals."PATTERN"]`` on top).
-A signal passes when the test lies inside the tube everywhere; a case passes when its run completed
-(``status ok``), ended at the reference's end time (within ``atolx``), recorded the same signal set
-and every signal passes.
+later ones win, and per-case ``[cases.NAME.default]`` / ``[cases.NAME.signals."PATTERN"]`` on top;
+``[run] end_time`` (and ``[cases.NAME.run]``) is how far the first/last recorded time may be from the
+reference's). A signal passes when the test lies inside the tube everywhere on the common time range;
+a case passes when its run completed (``status ok``), covers the reference's time range (within
+``end_time``), recorded the same signal set with the same units and every signal passes.
 
 Outputs in ``<out>/regression/``: ``report.md`` (every case and signal with pass/fail and the
 largest deviation, a PNG of each failing signal in ``plots/``), ``summary.json`` and, for failing
@@ -221,19 +222,21 @@ class Tolerances:
         data = data or {}
         self.source = source
         problems: list[str] = []
-        for k in sorted(set(data) - {"default", "signals", "cases"}):
-            problems.append(f"unknown top-level key '{k}' (known: default, signals, cases)")
+        for k in sorted(set(data) - {"default", "signals", "cases", "run"}):
+            problems.append(f"unknown top-level key '{k}' (known: default, signals, cases, run)")
         self.default = self._entry("[default]", data.get("default", {}), problems)
+        self.run = self._run_entry("[run]", data.get("run", {}), problems)
         self.signals = self._patterns("[signals]", data.get("signals", {}), problems)
         self.cases: dict[str, tuple[dict, list]] = {}
         for case, table in (data.get("cases") or {}).items():
             if not isinstance(table, dict):
                 problems.append(f"[cases.{case}]: expected a table")
                 continue
-            for k in sorted(set(table) - {"default", "signals"}):
-                problems.append(f"[cases.{case}]: unknown key '{k}' (known: default, signals)")
+            for k in sorted(set(table) - {"default", "signals", "run"}):
+                problems.append(f"[cases.{case}]: unknown key '{k}' (known: default, signals, run)")
             self.cases[case] = (self._entry(f"[cases.{case}.default]", table.get("default", {}), problems),
-                                self._patterns(f"[cases.{case}.signals]", table.get("signals", {}), problems))
+                                self._patterns(f"[cases.{case}.signals]", table.get("signals", {}), problems),
+                                self._run_entry(f"[cases.{case}.run]", table.get("run", {}), problems))
         if problems:
             raise RegressError(f"{source}:\n" + "\n".join(f"  - {p}" for p in problems))
 
@@ -254,6 +257,28 @@ class Tolerances:
                 out[k] = float(v)
         return out
 
+    @staticmethod
+    def _run_entry(where: str, table: Any, problems: list[str]) -> dict:
+        if not isinstance(table, dict):
+            problems.append(f"{where}: expected a table")
+            return {}
+        out = {}
+        for k, v in table.items():
+            if k == "reason":
+                continue
+            if k != "end_time":
+                problems.append(f"{where}: unknown key '{k}' (known: end_time, reason)")
+            elif isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v < 0:
+                problems.append(f"{where}: end_time must be a number >= 0, not {v!r}")
+            else:
+                out[k] = float(v)
+        return out
+
+    def end_time(self, case: str) -> float:
+        """Allowed difference of the first and last recorded time from the reference's [s]."""
+        values = {"end_time": 1e-9, **self.run, **(self.cases[case][2] if case in self.cases else {})}
+        return values["end_time"]
+
     def _patterns(self, where: str, table: Any, problems: list[str]) -> list[tuple[str, dict]]:
         if not isinstance(table, dict):
             problems.append(f"{where}: expected a table of \"PATTERN\" = {{...}}")
@@ -273,7 +298,7 @@ class Tolerances:
             if fnmatch.fnmatchcase(signal, pat):
                 values.update(entry)
         if case in self.cases:
-            default, patterns = self.cases[case]
+            default, patterns, _ = self.cases[case]
             values.update(default)
             for pat, entry in patterns:
                 if fnmatch.fnmatchcase(signal, pat):
@@ -564,6 +589,7 @@ class CaseResult:
     signals: list[SignalResult] = field(default_factory=list)
     run: Optional[RunOutcome] = None
     reference_meta: dict = field(default_factory=dict)
+    identical: Optional[bool] = None  # recorded data bit-identical to the reference
 
     @property
     def failed(self) -> bool:
@@ -589,12 +615,13 @@ def compare_case(case: Case, run: RunOutcome, ref: Recording, tolerances: Tolera
     rec = run.recording
     if rec is None or len(rec.time) == 0:
         return cr
-    atolx = tolerances.for_signal(case.name, "time").atolx
-    if abs(rec.time[-1] - ref.time[-1]) > atolx or abs(rec.time[0] - ref.time[0]) > atolx:
+    end_tol = tolerances.end_time(case.name)
+    if abs(rec.time[-1] - ref.time[-1]) > end_tol or abs(rec.time[0] - ref.time[0]) > end_tol:
         cr.state = "failed"
         cr.messages.append(f"the run covers t = {rec.time[0]:g} .. {rec.time[-1]:g} s ({run.stop_reason}), the "
                            f"reference t = {ref.time[0]:g} .. {ref.time[-1]:g} s "
-                           f"({ref.meta.get('run', {}).get('stop_reason', '?')}); signals compared on the common range")
+                           f"({ref.meta.get('run', {}).get('stop_reason', '?')}), allowed difference {end_tol:g} s; "
+                           f"signals compared on the common range")
     missing = [n for n in ref.signals if n not in rec.signals]
     extra = [n for n in rec.signals if n not in ref.signals]
     if missing:
@@ -604,6 +631,7 @@ def compare_case(case: Case, run: RunOutcome, ref: Recording, tolerances: Tolera
         cr.state = "failed"
         cr.messages.append(f"signals recorded but not in the reference: {', '.join(extra)} "
                            f"(rewrite the reference with --update if intended)")
+    cr.identical = bit_identical(ref, rec)
     work_root = Path(tempfile.mkdtemp(prefix=f"regress-{_safe(case.name)}-"))
     try:
         for name in ref.signals:
@@ -682,7 +710,8 @@ def write_report(out: Path, results: list[CaseResult], command: str, update: boo
         lines.append(f"- reference: `{c.reference}`"
                      + (f" (made {r.reference_meta.get('created')}, commit {r.reference_meta.get('commit')})"
                         if r.reference_meta else ""))
-        lines.append(f"- result: **{r.state.upper()}**")
+        lines.append(f"- result: **{r.state.upper()}**" + ("" if r.identical is None else
+                     " (bit-identical to the reference)" if r.identical else " (not bit-identical to the reference)"))
         for m in r.messages:
             lines.append(f"- {m}")
         if r.signals:
@@ -710,7 +739,8 @@ def write_report(out: Path, results: list[CaseResult], command: str, update: boo
     path.write_text("\n".join(lines) + "\n")
     summary = {"result": verdict.lower(), "update": update, "command": command, "wall_s": wall_s,
                "cases": [{"name": r.case.name, "state": r.state, "messages": r.messages,
-                          "run": r.run.info() if r.run else None, "wall_s": r.run.wall_s if r.run else None,
+                          "run": r.run.info() if r.run else None,
+                          "bit_identical": r.identical, "wall_s": r.run.wall_s if r.run else None,
                           "failed_signals": [{"name": s.name, "max_abs": s.max_abs, "max_rel": s.max_rel,
                                               "t_max": s.t_max, "max_outside": s.max_outside,
                                               "n_outside": s.n_outside, "note": s.note,
