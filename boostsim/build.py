@@ -121,6 +121,7 @@ __all__ = [
     "runtime_info",
     "stable_guid",
     "fmi_headers_dir",
+    "write_zip",
     "DEFAULT_REQUIRES",
 ]
 
@@ -674,7 +675,8 @@ def _entry_module(model_module: str, model_class: str) -> str:
     )
 
 
-def _write_zip(path: Path, files: dict[str, bytes]) -> None:
+def write_zip(path: Path, files: dict[str, bytes]) -> None:
+    """Deterministic archive (sorted entries, fixed dates and modes), written atomically."""
     tmp = path.with_name(path.name + ".tmp")
     with zipfile.ZipFile(tmp, "w", compression=zipfile.ZIP_DEFLATED) as zf:
         for name in sorted(files):
@@ -759,7 +761,7 @@ def build_python_fmu(
         files[f"binaries/linux64/{INNER_LIBRARY}"] = inner
         files[f"binaries/linux64/{identifier}.so"] = compile_shim(Path(tmp) / "shim.so", cc).read_bytes()
         target = out_dir / f"{identifier}.fmu"
-        _write_zip(target, files)
+        write_zip(target, files)
 
     if strict:
         problems = validate(target)

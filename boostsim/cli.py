@@ -138,12 +138,8 @@ def cmd_validate(args: argparse.Namespace) -> int:
     return EXIT_FAILED if problems else EXIT_OK
 
 
-def cmd_run(args: argparse.Namespace) -> int:
-    import orchestrator
-    from orchestrator import OrchestratorError
-
-    from . import mission
-
+def _system_path(args: argparse.Namespace) -> "Path | int":
+    """The system to fly: ``args.ssp``, or the default one built first; an exit code on failure."""
     if args.ssp is None:
         from .build import BuildError
         from .build_all import DEFAULT_SYSTEM, build
@@ -154,13 +150,24 @@ def cmd_run(args: argparse.Namespace) -> int:
         except (BuildError, PackageError, OSError, ValueError) as e:
             print(f"error: build failed: {e}", file=sys.stderr)
             return EXIT_FAILED
-        path = Path(args.build_dir) / DEFAULT_SYSTEM
-    else:
-        path = Path(args.ssp)
-        bad = _check_path(path)
-        if bad or path.suffix.lower() == ".fmu":
-            print(f"error: {bad or f'{path}: run needs an .ssp or .ssd system'}", file=sys.stderr)
-            return EXIT_USAGE
+        return Path(args.build_dir) / DEFAULT_SYSTEM
+    path = Path(args.ssp)
+    bad = _check_path(path)
+    if bad or path.suffix.lower() == ".fmu":
+        print(f"error: {bad or f'{path}: needs an .ssp or .ssd system'}", file=sys.stderr)
+        return EXIT_USAGE
+    return path
+
+
+def cmd_run(args: argparse.Namespace) -> int:
+    import orchestrator
+    from orchestrator import OrchestratorError
+
+    from . import mission
+
+    path = _system_path(args)
+    if isinstance(path, int):
+        return path
     out = Path(args.out)
     try:
         system = orchestrator.load(path)
@@ -211,23 +218,9 @@ def cmd_report(args: argparse.Namespace) -> int:
 
     from . import report
 
-    if args.ssp is None:
-        from .build import BuildError
-        from .build_all import DEFAULT_SYSTEM, build
-        from .ssp_package import PackageError
-
-        try:
-            build(args.build_dir, report=lambda o: o.built and _report_build(o))
-        except (BuildError, PackageError, OSError, ValueError) as e:
-            print(f"error: build failed: {e}", file=sys.stderr)
-            return EXIT_FAILED
-        path = Path(args.build_dir) / DEFAULT_SYSTEM
-    else:
-        path = Path(args.ssp)
-        bad = _check_path(path)
-        if bad:
-            print(f"error: {bad}", file=sys.stderr)
-            return EXIT_USAGE
+    path = _system_path(args)
+    if isinstance(path, int):
+        return path
     if args.workers < 1:
         print(f"error: --workers {args.workers}: must be >= 1", file=sys.stderr)
         return EXIT_USAGE

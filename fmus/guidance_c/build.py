@@ -39,7 +39,6 @@ import subprocess
 import sys
 import tempfile
 import uuid
-import zipfile
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Mapping, Optional, Union
@@ -50,6 +49,7 @@ REPO = HERE.parents[1]
 if __package__ in (None, ""):  # run as a script
     sys.path.insert(0, str(REPO))
 
+from boostsim.build import fmi_headers_dir, write_zip  # noqa: E402  (shared build chain)
 from fmus.common.units import UNITS  # noqa: E402
 from fmus.guidance_c.make_table import CURVES, TABLE_SIZE, read_ssv  # noqa: E402
 
@@ -59,7 +59,6 @@ __all__ = ["CBuildError", "build_c_fmu", "variables", "model_description", "MODE
 MODEL_IDENTIFIER = "GuidanceC"
 SOURCE = HERE / "guidance_c.c"
 DEFAULT_TABLE = REPO / "ssp" / "guidance_c_table.ssv"
-_ZIP_DATE = (1980, 1, 1, 0, 0, 0)
 FT = 0.3048
 DEG = math.pi / 180.0
 
@@ -331,29 +330,6 @@ def _compiler(cc: Optional[str]) -> str:
     return compiler
 
 
-def _fmi_headers() -> Path:
-    try:
-        import fmpy
-    except ImportError as exc:  # pragma: no cover
-        raise CBuildError("fmpy is needed for the FMI 2.0 headers (fmpy/c-code)") from exc
-    path = Path(fmpy.__file__).parent / "c-code"
-    if not (path / "fmi2Functions.h").is_file():
-        raise CBuildError(f"FMI 2.0 headers not found in {path}")
-    return path
-
-
-def _write_zip(path: Path, files: dict[str, bytes]) -> None:
-    tmp = path.with_name(path.name + ".tmp")
-    with zipfile.ZipFile(tmp, "w", compression=zipfile.ZIP_DEFLATED) as zf:
-        for name in sorted(files):
-            info = zipfile.ZipInfo(name, date_time=_ZIP_DATE)
-            info.compress_type = zipfile.ZIP_DEFLATED
-            info.external_attr = (0o755 if name.endswith(".so") else 0o644) << 16
-            info.create_system = 3
-            zf.writestr(info, files[name])
-    os.replace(tmp, path)
-
-
 def build_c_fmu(out_dir: PathLike, cc: Optional[str] = None, *,
                 table: Union[None, PathLike, Mapping[str, float]] = None,
                 timestamp: Optional[_dt.datetime] = None, strict: bool = True) -> Path:
@@ -383,7 +359,7 @@ def build_c_fmu(out_dir: PathLike, cc: Optional[str] = None, *,
         (tmpdir / "gc_model.h").write_text(c_header(vars_, guid))
         shutil.copyfile(SOURCE, tmpdir / "guidance_c.c")
         cmd = [compiler, "-shared", "-fPIC", "-O2", "-s", "-std=c99", "-fvisibility=hidden", "-Wall", "-Wextra",
-               "-Wno-unused-parameter", "-I.", f"-I{_fmi_headers()}", "-o", f"{MODEL_IDENTIFIER}.so",
+               "-Wno-unused-parameter", "-I.", f"-I{fmi_headers_dir()}", "-o", f"{MODEL_IDENTIFIER}.so",
                "guidance_c.c", "-lm"]
         proc = subprocess.run(cmd, cwd=tmpdir, capture_output=True, text=True)
         if proc.returncode != 0:
@@ -392,7 +368,7 @@ def build_c_fmu(out_dir: PathLike, cc: Optional[str] = None, *,
             print(proc.stderr, file=sys.stderr)
         binary = (tmpdir / f"{MODEL_IDENTIFIER}.so").read_bytes()
     fmu = out_dir / f"{MODEL_IDENTIFIER}.fmu"
-    _write_zip(fmu, {"modelDescription.xml": md.encode("utf-8"),
+    write_zip(fmu, {"modelDescription.xml": md.encode("utf-8"),
                      f"binaries/linux64/{MODEL_IDENTIFIER}.so": binary})
     if strict:
         from fmpy.validation import validate_fmu
