@@ -9,22 +9,25 @@
 * libcosim (Open Simulation Platform) through libcosimpy: the nominal mission to cutoff from an
   OSP-flavoured copy of BoostAscent.ssd generated here.
 
-Run as a script to regenerate the committed C-host connection list::
+Run as a script for the C-host inputs of the mission of a build folder (value references change when
+the FMUs gain variables, so they are derived from the .ssd and the modelDescriptions, not committed)::
 
-    python tests/test_third_party.py connections build > tests/chost/mission_connections.txt
+    python tests/test_third_party.py connections build > mission_connections.txt
     python tests/test_third_party.py chost-command build     # the full host command line of the mission
 """
 from __future__ import annotations
 
 import csv
+import json
 import math
-import shutil
 import subprocess
 import sys
+import tempfile
 import zipfile
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Optional, Sequence
+from xml.etree import ElementTree as ET
 
 import numpy as np
 import pytest
@@ -33,10 +36,16 @@ from test_build_chain import host  # noqa: F401  (fixture: tests/chost/host.c co
 
 HERE = Path(__file__).parent
 ROOT = HERE.parent
-CONNECTIONS_FILE = HERE / "chost" / "mission_connections.txt"
 STEP = 0.1
 STATE = ("h", "V_i", "gamma_i", "m")  # the cutoff state compared between engines (Vehicle outputs)
 TYPE_CODE = {"Real": "r", "Integer": "i", "Boolean": "b"}  # host.c reference prefixes
+# Cutoff-state agreement expected between masters that are not bit-identical. The nominal mission is
+# itself only this well defined: perturbing Vehicle.m0 by 1-3 ulp (6e-11 kg) in orchestrator jacobi runs
+# moves the cutoff by +-1 step (0.1 s, 112 kg of propellant), h over 214 m, V_i over 11 m/s and gamma_i
+# over 0.86 mrad (``python tests/test_third_party.py sensitivity BUILD``; the guidance's re-plans turn
+# 1e-12 differences into 1e-3). Bounds: about twice that spread, and for t and m room for the one-step
+# latency of Jacobi vs Gauss-Seidel (measured 0.2 s / 465 kg); numbers in docs/third-party.md.
+MISSION_TOLERANCE = {"t": 0.5, "h": 500.0, "V_i": 25.0, "gamma_i": 2e-3, "m": 800.0}
 
 
 # -- the system as the orchestrator sees it -----------------------------------------------------
@@ -98,6 +107,13 @@ def differences(a: dict[str, float], b: dict[str, float]) -> dict[str, float]:
     return {k: a[k] - b[k] for k in ("t",) + STATE}
 
 
+def assert_same_mission(got: dict[str, float], want: dict[str, float], what: str) -> None:
+    d = differences(got, want)
+    bad = {k: v for k, v in d.items() if not abs(v) <= MISSION_TOLERANCE[k]}
+    assert not bad, (f"{what}: cutoff state differs by {bad} (tolerance {MISSION_TOLERANCE}); first check the "
+                     f"mission's own sensitivity: python tests/test_third_party.py sensitivity BUILD")
+
+
 @pytest.fixture(scope="module")
 def build_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """Vehicle.fmu, Guidance.fmu and BoostAscent.ssp built once for this module (boostsim build)."""
@@ -137,6 +153,53 @@ def extract(fmu: Path, dest: Path) -> Path:
     return dest
 
 
+# -- third-party engines run in fresh processes -----------------------------------------------------
+# fmpy's logging proxy (fmpy/logging: ONE process-global logger slot) is re-pointed by every
+# orchestrator.run() at that run's ctypes callback, which is freed after the run: an FMU that later
+# logs through fmpy's default callbacks (simulate_fmu, simulate_ssp, FMU2Slave.instantiate()) in the
+# same process then jumps into freed memory (segfault). So each third-party engine runs in a process
+# of its own here -- as a third-party tool would -- through ``worker`` below.
+def run_worker(job: str, tmp: Path, timeout: float = 300, check: bool = True, **kwargs: Any):
+    """Run ``JOBS[job](**kwargs)`` in a fresh Python process; its arrays (or the process if not check)."""
+    work = Path(tempfile.mkdtemp(prefix=f"{job}-", dir=tmp))
+    spec, out = work / "job.json", work / "result.npz"
+    spec.write_text(json.dumps({"job": job, "out": str(out), "kwargs": kwargs}))
+    code = (f"import sys; sys.path[:0] = {[str(HERE), str(ROOT)]!r}; import test_third_party as t; "
+            "t.worker(sys.argv[1])")
+    proc = subprocess.run([sys.executable, "-c", code, str(spec)], capture_output=True, text=True, timeout=timeout)
+    if not check:
+        return proc
+    assert proc.returncode == 0, f"{job}: exit {proc.returncode}\n{proc.stdout[-3000:]}\n{proc.stderr[-3000:]}"
+    with np.load(out) as data:
+        return {k: data[k] for k in data.files}
+
+
+def worker(spec_path: str) -> None:
+    spec = json.loads(Path(spec_path).read_text())
+    result = JOBS[spec["job"]](**spec["kwargs"])
+    np.savez(spec["out"], **{k: np.asarray(v) for k, v in result.items()})
+
+
+def _columns(structured: np.ndarray) -> dict[str, np.ndarray]:
+    return {name: structured[name] for name in structured.dtype.names}
+
+
+def _job_fmpy_fmu(fmu: str, stop_time: float, start_values: dict, output: list) -> dict:
+    from fmpy import simulate_fmu
+
+    return _columns(simulate_fmu(fmu, stop_time=stop_time, step_size=STEP, output_interval=STEP,
+                                 start_values=start_values, output=output))
+
+
+def _job_fmpy_ssp(ssp: str, stop_time: float, parameters: Optional[list] = None) -> dict:
+    from fmpy.ssp.simulation import simulate_ssp
+    from fmpy.ssp.ssd import Parameter, ParameterSet
+
+    parameter_set = None if parameters is None else ParameterSet(
+        name="boostsim-si", parameters=[Parameter(name=n, value=v, unit=u) for n, v, u in parameters])
+    return _columns(simulate_ssp(ssp, stop_time=stop_time, step_size=STEP, parameter_set=parameter_set))
+
+
 # -- fmpy: each FMU under fmpy's own master ------------------------------------------------------
 def read_fmpy_csv(path: Path) -> dict[str, np.ndarray]:
     with open(path, newline="") as f:
@@ -150,8 +213,10 @@ def read_fmpy_csv(path: Path) -> dict[str, np.ndarray]:
     return out
 
 
-def test_vehicle_fmu_in_fmpy_simulate_command(build_dir: Path, info: SystemInfo, tmp_path: Path) -> None:
+def test_vehicle_fmu_in_fmpy_simulate_command(build_dir: Path, tmp_path: Path) -> None:
     """``fmpy simulate`` (its own CLI process and master), constant inputs: full throttle, 80 deg gimbal."""
+    from fmpy import read_model_description
+
     fmpy_cli = Path(sys.executable).with_name("fmpy")
     command = [str(fmpy_cli) if fmpy_cli.exists() else "fmpy", "simulate", str(build_dir / "Vehicle.fmu"),
                "--start-values", "theta_T", "1.3962634015954636", "throttle", "1",
@@ -164,12 +229,10 @@ def test_vehicle_fmu_in_fmpy_simulate_command(build_dir: Path, info: SystemInfo,
     assert len(out["time"]) == 201 and out["time"][-1] == pytest.approx(20.0)
     for name in ("h", "V_i", "gamma_i", "m", "T", "q", "apogee"):
         assert np.isfinite(out[name]).all(), name
-    # the FMU's own defaults (fmpy ignores the .ssp): m0, thrust, Isp and g0 of the modelDescription
-    from fmpy import read_model_description
-
+    # fmpy knows nothing of the .ssp: the FMU flies its own defaults (the modelDescription start values;
+    # those are written with 16 significant digits: thrust 4448221.6152605 for 4448221.6152604995)
     md = {v.name: v for v in read_model_description(str(build_dir / "Vehicle.fmu")).modelVariables}
     m0, thrust, isp, g0 = (float(md[n].start) for n in ("m0", "thrust", "isp", "g0"))
-    # (start attributes are written with 16 significant digits: thrust 4448221.6152605 vs 4448221.6152604995)
     assert out["m"][0] == pytest.approx(m0, rel=1e-15) and out["T"][1:] == pytest.approx(thrust, rel=1e-15)
     # constant mass flow T/(Isp g0) at full throttle: the rocket-equation mass after 20 s
     assert out["m"][-1] == pytest.approx(m0 - thrust / (isp * g0) * 20.0, rel=1e-12)
@@ -177,17 +240,14 @@ def test_vehicle_fmu_in_fmpy_simulate_command(build_dir: Path, info: SystemInfo,
     assert out["V_i"][-1] > out["V_i"][0]
 
 
-def test_guidance_fmu_in_fmpy_simulate_fmu(build_dir: Path, info: SystemInfo) -> None:
-    """``fmpy.simulate_fmu`` (fmpy's master, in this process), constant inputs: the pad state at t = 0."""
-    from fmpy import simulate_fmu
-
+def test_guidance_fmu_in_fmpy_simulate_fmu(build_dir: Path, info: SystemInfo, tmp_path: Path) -> None:
+    """``fmpy.simulate_fmu`` (fmpy's master), constant inputs: the pad state at t = 0."""
     si = {(c, v): x for c, v, x in info.values}
     pad = {"h": 0.0, "V_i": 463.8181226399996, "gamma_i": 0.0, "V_e": 0.0, "gamma_e": 0.0,
            "m": si[("Vehicle", "m0")], "q": 0.0, "h_dot": 0.0, "V_i_dot": 5.44}
-    result = simulate_fmu(str(build_dir / "Guidance.fmu"), stop_time=3.0, step_size=STEP, output_interval=STEP,
-                          start_values=pad, output=["theta_T", "throttle", "phase", "cutoff", "J_predicted",
-                                                    "h_des", "events"])
-    assert len(result) == 31
+    result = run_worker("fmpy_fmu", tmp_path, fmu=str(build_dir / "Guidance.fmu"), stop_time=3.0, start_values=pad,
+                        output=["theta_T", "throttle", "phase", "cutoff", "J_predicted", "h_des", "events"])
+    assert len(result["time"]) == 31
     for name in ("theta_T", "throttle", "J_predicted", "h_des"):
         assert np.isfinite(result[name]).all(), name
     assert (result["phase"] == 1).all() and not result["cutoff"].any()
@@ -197,11 +257,75 @@ def test_guidance_fmu_in_fmpy_simulate_fmu(build_dir: Path, info: SystemInfo) ->
     assert 0.0 < result["J_predicted"][-1] < 0.5  # a payload ratio
 
 
+# -- fmpy: the system under fmpy's SSP runner ----------------------------------------------------
+def fmpy_parameters(info: SystemInfo, extra: Sequence[tuple[str, str, Optional[str]]] = ()) -> list:
+    """Our SI start values for simulate_ssp's one ``parameter_set=`` ("Component.variable" names)."""
+    return [[f"{c}.{v}", host_value(x), None] for c, v, x in info.values] + [list(e) for e in extra]
+
+
+def with_ssv_value(ssp: Path, dest: Path, ssv: str, parameter: str, value: str) -> Path:
+    """A copy of the .ssp in which one parameter of one .ssv has another value."""
+    ns = {"ssv": "http://ssp-standard.org/SSP1/SystemStructureParameterValues"}
+    with zipfile.ZipFile(ssp) as src, zipfile.ZipFile(dest, "w") as out:
+        for item in src.infolist():
+            data = src.read(item)
+            if item.filename == ssv:
+                root = ET.fromstring(data)
+                for p in root.iterfind("ssv:Parameters/ssv:Parameter", ns):
+                    if p.get("name") == parameter:
+                        p.find("ssv:Real", ns).set("value", value)
+                data = ET.tostring(root, xml_declaration=True, encoding="UTF-8")
+            out.writestr(item, data)
+    return dest
+
+
+def test_fmpy_ssp_runner_ignores_bindings_units_and_the_first_exchange(ssp: Path, info: SystemInfo,
+                                                                      tmp_path: Path) -> None:
+    si = {(c, v): x for c, v, x in info.values}
+    default_m0 = float(info.variables["Vehicle"]["m0"].start)
+    # 1. the .ssd's ParameterBindings are read but never applied: vehicle.ssv says m0 = 10000 slug
+    #    (145,939 kg, which the orchestrator would use); fmpy flies the FMU's start value
+    light = with_ssv_value(ssp, tmp_path / "light.ssp", "vehicle.ssv", "m0", "10000")
+    first = run_worker("fmpy_ssp", tmp_path, ssp=str(light), stop_time=STEP)
+    assert len(first["time"]) == 1 and first["time"][0] == 0.0
+    # 2. no exchange before the first step: every connector starts at 0.0, so the Vehicle's first step
+    #    runs with throttle 0 (no propellant used, still on the pad) and the Guidance's with h = V_i = m = 0;
+    #    the row labelled t = 0 holds the outputs *after* that first step
+    assert first["Vehicle.m"][0] == pytest.approx(default_m0, rel=1e-15) and abs(first["Vehicle.h"][0]) < 1e-6
+    assert first["Guidance.m"][0] == first["Vehicle.m"][0]  # connections are applied after the step
+    # 3. parameter_set= values are applied as float(value): the unit is ignored (20000 slug -> 20000 kg)
+    slug = run_worker("fmpy_ssp", tmp_path, ssp=str(ssp), stop_time=STEP,
+                      parameters=fmpy_parameters(info, [("Vehicle.m0", "20000", "slug")]))
+    assert slug["Vehicle.m"][0] == 20000.0
+    assert si[("Vehicle", "m0")] == pytest.approx(20000 * 14.59390293720636, rel=1e-14)  # what it should be
+
+
+def test_fmpy_ssp_runner_flies_the_mission(ssp: Path, info: SystemInfo, reference, tmp_path: Path) -> None:
+    """simulate_ssp with our SI values as parameter_set, to a fixed stop time past the cutoff."""
+    ref = reference("jacobi").at_cutoff()
+    result = run_worker("fmpy_ssp", tmp_path, ssp=str(ssp), stop_time=ref["t"] + 2.0, parameters=fmpy_parameters(info))
+    # row k holds the values after step k+1 and is labelled with the accumulated (time += step) start time
+    time = np.arange(1, len(result["time"]) + 1) * STEP
+    assert np.allclose(result["time"], time - STEP, atol=1e-9) and not np.array_equal(result["time"], time - STEP)
+    mission = Mission("fmpy simulate_ssp", time, {k: result[f"Vehicle.{k}"] for k in STATE},
+                      result["Guidance.cutoff"])
+    for k in STATE:
+        assert np.isfinite(mission.state[k]).all(), k
+    got = mission.at_cutoff()
+    si = {(c, v): x for c, v, x in info.values}
+    assert got["V_i"] >= si[("Guidance", "v_final")]
+    d = differences(got, ref)
+    print(f"\nfmpy simulate_ssp cutoff {got}\n  - orchestrator jacobi {ref}\n  = {d}")
+    # The first step without inputs (throttle 0 for 0.1 s, a first plan from h = V_i = m = 0) starts the
+    # mission a little differently; then the same closed loop flies it to the same target.
+    assert_same_mission(got, ref, "fmpy simulate_ssp vs orchestrator jacobi")
+
+
 # -- the plain C host ------------------------------------------------------------------------------
 def connections_text(info: SystemInfo) -> str:
     lines = ["# BoostAscent's connections (ssp/BoostAscent.ssd) for tests/chost/host.c: SRC DST as",
              "# NAME.<r|i|b><valueReference>, instances named --fmu Vehicle ... --fmu Guidance ...",
-             "# Generated: python tests/test_third_party.py connections build > tests/chost/mission_connections.txt"]
+             "# (python tests/test_third_party.py connections BUILD_DIR)"]
     for a, ac, b, bc in info.connections:
         lines.append(f"{info.ref(a, ac)} {info.ref(b, bc)}  # {a}.{ac} -> {b}.{bc}")
     return "\n".join(lines) + "\n"
@@ -244,16 +368,15 @@ def unzipped(build_dir: Path, tmp_path_factory: pytest.TempPathFactory) -> dict[
     return {name: extract(build_dir / f"{name}.fmu", base / name) for name in ("Vehicle", "Guidance")}
 
 
-def test_mission_connections_file_matches_the_ssd(info: SystemInfo) -> None:
-    assert CONNECTIONS_FILE.read_text() == connections_text(info), \
-        f"regenerate {CONNECTIONS_FILE.relative_to(ROOT)} (see this module's docstring)"
-
-
 def test_c_host_flies_the_mission_bit_identical_to_orchestrator_jacobi(host, info: SystemInfo, unzipped, reference,
-                                                                      ) -> None:  # noqa: F811 (host fixture)
+                                                                      tmp_path: Path) -> None:  # noqa: F811
+    """Both FMUs coupled by host.c (Jacobi: all connections copied, then all FMUs stepped), a fixed
+    2600 steps (it has no stop conditions), cutoff found in its output."""
+    connections = tmp_path / "mission_connections.txt"
+    connections.write_text(connections_text(info))
     gets = [f"Vehicle.{k}" for k in STATE] + ["Guidance.cutoff"]
     proc = run_clean([str(host)] + chost_arguments(info, unzipped["Vehicle"], unzipped["Guidance"],
-                                                   CONNECTIONS_FILE, 2600, gets))
+                                                   connections, 2600, gets))
     assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr
     assert "LOG Guidance Error" not in proc.stdout and "LOG Vehicle Error" not in proc.stdout
     rows = host_rows(proc.stdout)
@@ -301,18 +424,284 @@ def test_c_host_names_a_missing_runtime(kind: str, host, build_dir: Path, tmp_pa
         assert text in log, (text, proc.stdout)
 
 
+# -- libcosim (OSP) through libcosimpy ------------------------------------------------------------
+SSP_NS = {"ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription",
+          "ssc": "http://ssp-standard.org/SSP1/SystemStructureCommon",
+          "ssv": "http://ssp-standard.org/SSP1/SystemStructureParameterValues",
+          "osp": "http://opensimulationplatform.com/SSP/OSPAnnotations"}
+STEP_NS = 100_000_000  # libcosim's time is int64 nanoseconds
+
+
+def osp_variant(ssp: Path, dest: Path, info: SystemInfo, step: float = STEP, omit: Sequence[str] = (),
+                keep_bindings: bool = False) -> Path:
+    """BoostAscent as libcosim's SSP loader needs it: a folder with SystemStructure.ssd and the FMUs.
+
+    libcosim (ssp_parser/ssp_loader) takes the algorithm only from a ``com.opensimulationplatform``
+    annotation of the DefaultExperiment (``osp:Algorithm/osp:FixedStepAlgorithm baseStepSize``), reads
+    each ParameterBinding as one parameter set but applies only the *first* set of each component, and
+    ignores the ``unit`` of parameter values. So the bindings are replaced by one inline parameter set
+    per component with the SI values the orchestrator sets, and the annotation is added. The prefixes
+    must be literally ssd:/ssc:/ssv:/osp: (it matches element names as text). ``omit`` leaves
+    "Component.variable" values out of the inline set; ``keep_bindings`` keeps the original bindings
+    after it (for the test of what libcosim applies).
+    """
+    for prefix, uri in SSP_NS.items():
+        ET.register_namespace(prefix, uri)
+    q = lambda prefix, tag: f"{{{SSP_NS[prefix]}}}{tag}"  # noqa: E731
+    with zipfile.ZipFile(ssp) as zf:
+        zf.extractall(dest)
+    tree = ET.parse(dest / "SystemStructure.ssd")
+    root = tree.getroot()
+    for component in root.iterfind("ssd:System/ssd:Elements/ssd:Component", SSP_NS):
+        name = component.get("name")
+        old = component.find("ssd:ParameterBindings", SSP_NS)
+        component.remove(old)
+        bindings = ET.Element(q("ssd", "ParameterBindings"))
+        values = ET.SubElement(ET.SubElement(bindings, q("ssd", "ParameterBinding")), q("ssd", "ParameterValues"))
+        if keep_bindings:
+            bindings.extend(list(old))
+        pset = ET.SubElement(values, q("ssv", "ParameterSet"), {"version": "1.0", "name": f"{name} (SI)"})
+        params = ET.SubElement(pset, q("ssv", "Parameters"))
+        for comp, variable, value in info.values:
+            if comp != name or f"{comp}.{variable}" in omit:
+                continue
+            p = ET.SubElement(params, q("ssv", "Parameter"), {"name": variable})
+            if isinstance(value, bool):
+                ET.SubElement(p, q("ssv", "Boolean"), {"value": "true" if value else "false"})
+            elif isinstance(value, (int, np.integer)):
+                ET.SubElement(p, q("ssv", "Integer"), {"value": str(int(value))})
+            else:
+                ET.SubElement(p, q("ssv", "Real"), {"value": repr(float(value))})
+        position = list(component).index(component.find("ssd:Connectors", SSP_NS)) + 1
+        component.insert(position, bindings)  # schema order: Connectors, ParameterBindings, ...
+    annotations = root.find("ssd:DefaultExperiment/ssd:Annotations", SSP_NS)
+    osp = ET.SubElement(annotations, q("ssc", "Annotation"), {"type": "com.opensimulationplatform"})
+    ET.SubElement(ET.SubElement(osp, q("osp", "Algorithm")), q("osp", "FixedStepAlgorithm"),
+                  {"baseStepSize": repr(step)})
+    tree.write(dest / "SystemStructure.ssd", xml_declaration=True, encoding="UTF-8")
+    return dest
+
+
+def _job_libcosim(source: str, steps: int, record: list, step_ns: Optional[int] = None,
+                  parameters: Sequence[str] = (), stop_at: Optional[str] = None) -> dict:
+    """Step a libcosim execution of ``source`` (.ssp or SSP folder); ``record`` every step."""
+    from libcosimpy._internal import get_last_error_message
+    from libcosimpy.CosimEnums import CosimVariableType
+    from libcosimpy.CosimExecution import CosimExecution
+    from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
+    from libcosimpy.CosimObserver import CosimObserver
+
+    log_output_level(CosimLogLevel.WARNING)
+    execution = (CosimExecution.from_ssp_file(ssp_path=source) if step_ns is None
+                 else CosimExecution.from_ssp_file(ssp_path=source, step_size=step_ns))
+    slaves = {s.name.decode(): s.index for s in execution.slave_infos()}
+    refs = {n: {v.name.decode(): (v.reference, v.type) for v in execution.slave_variables(i)}
+            for n, i in slaves.items()}
+    observer = CosimObserver.create_last_value()
+    assert execution.add_observer(observer=observer)
+
+    def read(qualified: str) -> float:
+        component, variable = qualified.split(".")
+        ref, kind = refs[component][variable]
+        getter = {CosimVariableType.REAL.value: observer.last_real_values,
+                  CosimVariableType.INTEGER.value: observer.last_integer_values,
+                  CosimVariableType.BOOLEAN.value: observer.last_boolean_values}[kind]
+        return float(getter(slave_index=slaves[component], variable_references=[ref])[0])
+
+    times, rows, params = [], [], []
+    for k in range(steps):
+        assert execution.step(), f"libcosim step {k + 1} failed: {get_last_error_message()}"
+        times.append(execution.status().current_time)
+        rows.append([read(name) for name in record])
+        if k == 0:
+            params = [read(name) for name in parameters]
+        if stop_at is not None and read(stop_at):
+            break
+    return {"time_ns": np.array(times, dtype=np.int64), "values": np.array(rows), "parameters": np.array(params)}
+
+
+def _job_jacobi(build_dir: str, values: list, connections: list, step_ns: int, steps: int) -> dict:
+    """A Jacobi master (fmpy's FMU2Slave, own logger without fmpy's proxy) on libcosim's time grid.
+
+    Communication points t_k = k*step_ns/1e9 as libcosim converts its nanoseconds (std::chrono
+    duration<double>), step sizes t_{k+1} - t_k -- not exactly 0.1 -- (libcosim's to_double_duration),
+    inputs from the previous communication point. Initialisation as the orchestrator's: start values,
+    enterInitializationMode, one exchange, exitInitializationMode.
+    """
+    from fmpy import extract as fmpy_extract
+    from fmpy import read_model_description
+    from fmpy.fmi1 import calloc, free
+    from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
+                           fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
+
+    callbacks = fmi2CallbackFunctions()
+    callbacks.logger = fmi2CallbackLoggerTYPE(lambda *args: None)
+    callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+    callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+    slaves, variables = {}, {}
+    for name in ("Guidance", "Vehicle"):
+        fmu = str(Path(build_dir) / f"{name}.fmu")
+        md = read_model_description(fmu)
+        variables[name] = {v.name: v for v in md.modelVariables}
+        slave = FMU2Slave(guid=md.guid, unzipDirectory=fmpy_extract(fmu), modelIdentifier=name, instanceName=name)
+        slave.instantiate(callbacks=callbacks)
+        slave.setupExperiment(startTime=0.0)
+        slaves[name] = slave
+
+    def vr(component: str, variable: str) -> list[int]:
+        return [variables[component][variable].valueReference]
+
+    for component, variable, value in values:
+        kind = variables[component][variable].type
+        setter = {"Real": slaves[component].setReal, "Integer": slaves[component].setInteger,
+                  "Boolean": slaves[component].setBoolean}[kind]
+        setter(vr(component, variable), [value])
+
+    def exchange() -> None:
+        got = [slaves[a].getReal(vr(a, ac))[0] for a, ac, _, _ in connections]
+        for (_, _, b, bc), value in zip(connections, got):
+            slaves[b].setReal(vr(b, bc), [value])
+
+    for slave in slaves.values():
+        slave.enterInitializationMode()
+    exchange()
+    for slave in slaves.values():
+        slave.exitInitializationMode()
+    rows = []
+    for k in range(steps):
+        t, t_next = (k * step_ns) / 1e9, ((k + 1) * step_ns) / 1e9
+        exchange()
+        for slave in slaves.values():
+            slave.doStep(currentCommunicationPoint=t, communicationStepSize=t_next - t)
+        cutoff = slaves["Guidance"].getBoolean(vr("Guidance", "cutoff"))[0]
+        rows.append([slaves["Vehicle"].getReal(vr("Vehicle", k_))[0] for k_ in STATE] + [float(cutoff)])
+        if cutoff:
+            break
+    for slave in slaves.values():
+        slave.terminate()
+        slave.freeInstance()
+    return {"values": np.array(rows)}
+
+
+JOBS = {"fmpy_fmu": _job_fmpy_fmu, "fmpy_ssp": _job_fmpy_ssp, "libcosim": _job_libcosim, "jacobi": _job_jacobi}
+
+
+def require_libcosim() -> None:
+    pytest.importorskip("libcosimpy", reason="libcosimpy not installed: pip install -e '.[cosim]'")
+    try:
+        from libcosimpy._internal import libcosimc
+
+        libcosimc()
+    except OSError as exc:  # e.g. a shared library it needs is missing on this machine
+        pytest.skip(f"libcosimpy's libcosimc.so does not load: {exc} (see docs/third-party.md)")
+
+
+RECORD = [f"Vehicle.{k}" for k in STATE] + ["Guidance.cutoff"]
+
+
+def libcosim_mission(result: dict) -> Mission:
+    values = result["values"]
+    return Mission("libcosim", result["time_ns"] / 1e9, {k: values[:, j] for j, k in enumerate(STATE)},
+                   values[:, -1] > 0.5)
+
+
+@pytest.fixture(scope="module")
+def libcosim_run(ssp: Path, info: SystemInfo, tmp_path_factory: pytest.TempPathFactory) -> dict:
+    """The nominal mission in libcosim, from the generated OSP variant, stepped until Guidance.cutoff."""
+    require_libcosim()
+    tmp = tmp_path_factory.mktemp("libcosim")
+    variant = osp_variant(ssp, tmp / "BoostAscent-osp", info)
+    return run_worker("libcosim", tmp, source=str(variant), steps=4000, record=RECORD, stop_at="Guidance.cutoff")
+
+
+def test_libcosim_needs_an_algorithm_for_the_unchanged_ssp(ssp: Path, tmp_path: Path) -> None:
+    """Without the OSP algorithm annotation (and no step size given) no execution can be made: libcosimc
+    0.0.6's cosim_ssp_execution_create passes the missing (null) algorithm on and crashes (SIGSEGV)."""
+    require_libcosim()
+    proc = run_worker("libcosim", tmp_path, check=False, source=str(ssp), steps=1, record=["Vehicle.h"])
+    assert proc.returncode != 0, proc.stdout + proc.stderr
+
+
+def test_libcosim_takes_paper_units_as_si_in_the_unchanged_ssp(ssp: Path, tmp_path: Path) -> None:
+    """With an explicit step size the unchanged .ssp loads, but libcosim applies the .ssv numbers without
+    their unit (15 deg -> 15 rad): the Vehicle rejects the parameter, and the fmi2Error thrown in
+    libcosim's initialisation thread ends the process (std::terminate, SIGABRT) instead of an error."""
+    require_libcosim()
+    proc = run_worker("libcosim", tmp_path, check=False, source=str(ssp), step_ns=STEP_NS, steps=1,
+                      record=["Vehicle.h"])
+    assert proc.returncode != 0
+    assert "nose_semivertex" in proc.stderr and "15" in proc.stderr, proc.stderr  # 15 deg in vehicle.ssv
+
+
+def test_libcosim_applies_only_the_first_parameter_binding(ssp: Path, info: SystemInfo, tmp_path: Path) -> None:
+    """First binding: our inline SI set without r_earth; second: the original environment.ssv etc."""
+    require_libcosim()
+    variant = osp_variant(ssp, tmp_path / "variant", info, omit=["Vehicle.r_earth"], keep_bindings=True)
+    names = ["Vehicle.r_earth", "Vehicle.thrust", "Vehicle.nose_semivertex"]
+    result = run_worker("libcosim", tmp_path, source=str(variant), steps=1, record=["Vehicle.h"], parameters=names)
+    got = dict(zip(names, result["parameters"]))
+    si = {f"{c}.{v}": x for c, v, x in info.values}
+    start = float(info.variables["Vehicle"]["r_earth"].start)
+    assert got["Vehicle.thrust"] == si["Vehicle.thrust"] and got["Vehicle.nose_semivertex"] == si["Vehicle.nose_semivertex"]
+    # environment.ssv (r_earth = 20925646.33 ft, i.e. 6378136.999999995 m) is not applied at all:
+    assert got["Vehicle.r_earth"] == start and start != si["Vehicle.r_earth"]
+
+
+def test_libcosim_mission_is_bit_identical_to_jacobi_on_its_time_grid(libcosim_run: dict, build_dir: Path,
+                                                                      info: SystemInfo, tmp_path: Path) -> None:
+    """libcosim's fixed-step algorithm = Jacobi (all FMUs step with the inputs of the previous point),
+    on nanosecond time: reproduced exactly, step by step, by the reference master ``_job_jacobi``."""
+    lib = libcosim_mission(libcosim_run)
+    n = lib.at_cutoff()["step"] + 1
+    assert len(lib.time) == n  # stepped until the first sample with cutoff
+    assert np.array_equal(libcosim_run["time_ns"], np.arange(1, n + 1) * STEP_NS)
+    ref = run_worker("jacobi", tmp_path, build_dir=str(build_dir), values=info.values,
+                     connections=info.connections, step_ns=STEP_NS, steps=n)["values"]
+    assert ref.shape == libcosim_run["values"].shape
+    assert np.array_equal(ref, libcosim_run["values"])
+
+
+def test_libcosim_cutoff_state_vs_orchestrator(libcosim_run: dict, reference) -> None:
+    lib = libcosim_mission(libcosim_run).at_cutoff()
+    jacobi, gauss_seidel = reference("jacobi").at_cutoff(), reference("gauss-seidel").at_cutoff()
+    d_j, d_gs = differences(lib, jacobi), differences(lib, gauss_seidel)
+    print(f"\nlibcosim cutoff {lib}\n  - orchestrator jacobi {jacobi}\n  = {d_j}"
+          f"\n  - orchestrator gauss-seidel {gauss_seidel}\n  = {d_gs}")
+    # vs jacobi: the same algorithm; the only difference is libcosim's step size t_{k+1} - t_k, which differs
+    # from 0.1 by up to 2.8e-14 s (ulp of t near 250 s; test above): an ulp-level perturbation, so the
+    # difference is of the size of the mission's ulp sensitivity (MISSION_TOLERANCE).
+    assert_same_mission(lib, jacobi, "libcosim vs orchestrator jacobi")
+    # vs gauss-seidel: plus one step of latency in the guidance loop (Jacobi) vs none.
+    assert_same_mission(lib, gauss_seidel, "libcosim vs orchestrator gauss-seidel")
+
+
 # -- script entry: regenerate the connection list / print the C-host command ------------------------
 def _main(argv: Sequence[str]) -> int:
-    if len(argv) != 2 or argv[0] not in ("connections", "chost-command"):
+    if len(argv) != 2 or argv[0] not in ("connections", "chost-command", "sensitivity"):
         print(__doc__)
         return 2
     build = Path(argv[1])
     info = system_info(build / "BoostAscent.ssp")
     if argv[0] == "connections":
         sys.stdout.write(connections_text(info))
+    elif argv[0] == "sensitivity":  # the cutoff state of orchestrator jacobi with m0 moved by k ulp
+        m0 = {(c, v): x for c, v, x in info.values}[("Vehicle", "m0")]
+        base = orchestrator_mission(build / "BoostAscent.ssp", "jacobi").at_cutoff()
+        print(f"k=0: {base}")
+        for k in (-2, -1, 1, 2, 3):
+            m = m0
+            for _ in range(abs(k)):
+                m = float(np.nextafter(m, math.inf if k > 0 else -math.inf))
+            import orchestrator
+
+            result = orchestrator.run(build / "BoostAscent.ssp", step=STEP, algorithm="jacobi",
+                                      overrides={"Vehicle.m0": m})
+            mission = Mission(f"m0 {k:+d} ulp", result.time, {n: result.signals[f"Vehicle.{n}"] for n in STATE},
+                              result.signals["Guidance.cutoff"] > 0.5)
+            print(f"k={k:+d}: {differences(mission.at_cutoff(), base)}")
     else:
         gets = [f"Vehicle.{k}" for k in STATE] + ["Guidance.cutoff"]
-        args = chost_arguments(info, Path("Vehicle"), Path("Guidance"), CONNECTIONS_FILE.relative_to(ROOT), 2600, gets)
+        args = chost_arguments(info, Path("Vehicle"), Path("Guidance"), Path("mission_connections.txt"), 2600, gets)
         print("host " + " ".join(args))
     return 0
 
