@@ -822,6 +822,9 @@ def regress(cases_path: Path = DEFAULT_CASES, out_dir: Path = Path("out"), updat
                                                  or "none (all bit-identical)"))
     if failed:
         log(f"regression FAILED: {', '.join(failed)}")
+        if not update:
+            log("if the change is intended: boostsim regress --update " + " ".join(f"--case {n}" for n in failed)
+                + ", review the report, commit the references with the change (regression/README.md)")
         return EXIT_FAILED
     log(f"regression passed ({sum(r.state != 'skipped' for r in results)} case(s)"
         + (f", {len(skipped)} skipped" if skipped else "") + ")")
