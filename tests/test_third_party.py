@@ -520,13 +520,16 @@ def _job_libcosim(source: str, steps: int, record: list, step_ns: Optional[int] 
     return {"time_ns": np.array(times, dtype=np.int64), "values": np.array(rows), "parameters": np.array(params)}
 
 
-def _job_jacobi(build_dir: str, values: list, connections: list, step_ns: int, steps: int) -> dict:
-    """A Jacobi master (fmpy's FMU2Slave, own logger without fmpy's proxy) on libcosim's time grid.
+def _job_jacobi(build_dir: str, values: list, connections: list, step_ns: int, steps: int,
+                grid: str = "libcosim") -> dict:
+    """A Jacobi master (fmpy's FMU2Slave, own logger without fmpy's proxy), inputs from the previous
+    communication point; initialisation as the orchestrator's: start values, enterInitializationMode,
+    one exchange, exitInitializationMode.
 
-    Communication points t_k = k*step_ns/1e9 as libcosim converts its nanoseconds (std::chrono
-    duration<double>), step sizes t_{k+1} - t_k -- not exactly 0.1 -- (libcosim's to_double_duration),
-    inputs from the previous communication point. Initialisation as the orchestrator's: start values,
-    enterInitializationMode, one exchange, exitInitializationMode.
+    ``grid="libcosim"``: communication points t_k = k*step_ns/1e9 as libcosim converts its nanoseconds
+    (std::chrono duration<double>) and step sizes t_{k+1} - t_k, not exactly 0.1 (libcosim's
+    to_double_duration). ``grid="orchestrator"``: t_k = k*h and step size h (h = step_ns/1e9), as
+    orchestrator.run and host.c.
     """
     from fmpy import extract as fmpy_extract
     from fmpy import read_model_description
@@ -569,10 +572,13 @@ def _job_jacobi(build_dir: str, values: list, connections: list, step_ns: int, s
         slave.exitInitializationMode()
     rows = []
     for k in range(steps):
-        t, t_next = (k * step_ns) / 1e9, ((k + 1) * step_ns) / 1e9
+        if grid == "libcosim":
+            t, dt = (k * step_ns) / 1e9, ((k + 1) * step_ns) / 1e9 - (k * step_ns) / 1e9
+        else:
+            t, dt = k * (step_ns / 1e9), step_ns / 1e9
         exchange()
         for slave in slaves.values():
-            slave.doStep(currentCommunicationPoint=t, communicationStepSize=t_next - t)
+            slave.doStep(currentCommunicationPoint=t, communicationStepSize=dt)
         cutoff = slaves["Guidance"].getBoolean(vr("Guidance", "cutoff"))[0]
         rows.append([slaves["Vehicle"].getReal(vr("Vehicle", k_))[0] for k_ in STATE] + [float(cutoff)])
         if cutoff:
@@ -659,6 +665,19 @@ def test_libcosim_mission_is_bit_identical_to_jacobi_on_its_time_grid(libcosim_r
                      connections=info.connections, step_ns=STEP_NS, steps=n)["values"]
     assert ref.shape == libcosim_run["values"].shape
     assert np.array_equal(ref, libcosim_run["values"])
+
+
+def test_reference_jacobi_master_on_the_orchestrator_grid_is_orchestrator_jacobi(build_dir: Path, info: SystemInfo,
+                                                                                  reference, tmp_path: Path) -> None:
+    """The same reference master with t_k = k*0.1 and step 0.1 reproduces orchestrator jacobi exactly: the
+    time grid is the only difference between libcosim and the orchestrator."""
+    ref = reference("jacobi")
+    n = ref.at_cutoff()["step"]  # steps after t0
+    got = run_worker("jacobi", tmp_path, build_dir=str(build_dir), values=info.values, connections=info.connections,
+                     step_ns=STEP_NS, steps=n + 10, grid="orchestrator")["values"]
+    assert len(got) == n  # stopped at the same first cutoff sample
+    want = np.column_stack([ref.state[k][1:n + 1] for k in STATE] + [ref.cutoff[1:n + 1].astype(float)])
+    assert np.array_equal(got, want)
 
 
 def test_libcosim_cutoff_state_vs_orchestrator(libcosim_run: dict, reference) -> None:
