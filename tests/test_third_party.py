@@ -6,14 +6,18 @@
 * tests/chost/host.c, a plain C FMI host run with an *empty* environment: the coupled nominal mission
   to cutoff, bit-identical with ``orchestrator.run(algorithm="jacobi")``; what a missing libpython,
   a wrong Python version or a broken numpy look like there.
-* libcosim (Open Simulation Platform) through libcosimpy: the nominal mission to cutoff from an
-  OSP-flavoured copy of BoostAscent.ssd generated here.
+* libcosim (Open Simulation Platform) through libcosimpy: what its SSP loader does with the unchanged
+  .ssp, and the nominal mission to cutoff from an OSP-flavoured copy of BoostAscent.ssd generated here:
+  bit-identical with a Jacobi master on libcosim's nanosecond time grid, and within MISSION_TOLERANCE
+  of orchestrator.run (jacobi and gauss-seidel).
 
-Run as a script for the C-host inputs of the mission of a build folder (value references change when
-the FMUs gain variables, so they are derived from the .ssd and the modelDescriptions, not committed)::
+Third-party engines run in fresh processes (``run_worker``), the orchestrator in this one.
+As a script, for a build folder (value references change when the FMUs gain variables, so the C-host
+inputs are derived from the .ssd and the modelDescriptions, not committed)::
 
-    python tests/test_third_party.py connections build > mission_connections.txt
-    python tests/test_third_party.py chost-command build     # the full host command line of the mission
+    python tests/test_third_party.py connections BUILD > mission_connections.txt  # host.c --connections
+    python tests/test_third_party.py chost-command BUILD   # the full host command line of the mission
+    python tests/test_third_party.py sensitivity BUILD     # cutoff state of jacobi runs with m0 +-k ulp
 """
 from __future__ import annotations
 
@@ -31,8 +35,6 @@ from xml.etree import ElementTree as ET
 
 import numpy as np
 import pytest
-
-from test_build_chain import host  # noqa: F401  (fixture: tests/chost/host.c compiled)
 
 HERE = Path(__file__).parent
 ROOT = HERE.parent
@@ -147,6 +149,22 @@ def reference(ssp: Path):
     return get
 
 
+@pytest.fixture(scope="module")
+def host(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """tests/chost/host.c compiled (as in test_build_chain.py)."""
+    import shutil
+
+    from boostsim.build import fmi_headers_dir
+
+    cc = shutil.which("cc") or shutil.which("gcc")
+    if cc is None:
+        pytest.skip("no C compiler")
+    exe = tmp_path_factory.mktemp("chost") / "host"
+    subprocess.run([cc, "-O2", "-Wall", f"-I{fmi_headers_dir()}", "-o", str(exe), str(HERE / "chost" / "host.c"),
+                    "-ldl"], check=True)
+    return exe
+
+
 def extract(fmu: Path, dest: Path) -> Path:
     with zipfile.ZipFile(fmu) as zf:
         zf.extractall(dest)
@@ -175,6 +193,8 @@ def run_worker(job: str, tmp: Path, timeout: float = 300, check: bool = True, **
 
 
 def worker(spec_path: str) -> None:
+    # the FMUs must run their embedded copy of the fmus package, not this checkout's
+    assert "fmus" not in sys.modules and "orchestrator" not in sys.modules, "worker imported project code"
     spec = json.loads(Path(spec_path).read_text())
     result = JOBS[spec["job"]](**spec["kwargs"])
     np.savez(spec["out"], **{k: np.asarray(v) for k, v in result.items()})
@@ -369,7 +389,7 @@ def unzipped(build_dir: Path, tmp_path_factory: pytest.TempPathFactory) -> dict[
 
 
 def test_c_host_flies_the_mission_bit_identical_to_orchestrator_jacobi(host, info: SystemInfo, unzipped, reference,
-                                                                      tmp_path: Path) -> None:  # noqa: F811
+                                                                      tmp_path: Path) -> None:
     """Both FMUs coupled by host.c (Jacobi: all connections copied, then all FMUs stepped), a fixed
     2600 steps (it has no stop conditions), cutoff found in its output."""
     connections = tmp_path / "mission_connections.txt"
@@ -413,7 +433,7 @@ def _break_runtime(kind: str, directory: Path) -> list[str]:
 
 
 @pytest.mark.parametrize("kind", ["libpython", "python_version", "numpy"])
-def test_c_host_names_a_missing_runtime(kind: str, host, build_dir: Path, tmp_path: Path) -> None:  # noqa: F811
+def test_c_host_names_a_missing_runtime(kind: str, host, build_dir: Path, tmp_path: Path) -> None:
     directory = extract(build_dir / "Vehicle.fmu", tmp_path / "Vehicle")
     expected = _break_runtime(kind, directory)
     proc = run_clean([str(host), "--fmu", "Vehicle", str(directory), "-", "-", "--get", "Vehicle.0"], timeout=60)
@@ -648,7 +668,8 @@ def test_libcosim_applies_only_the_first_parameter_binding(ssp: Path, info: Syst
     got = dict(zip(names, result["parameters"]))
     si = {f"{c}.{v}": x for c, v, x in info.values}
     start = float(info.variables["Vehicle"]["r_earth"].start)
-    assert got["Vehicle.thrust"] == si["Vehicle.thrust"] and got["Vehicle.nose_semivertex"] == si["Vehicle.nose_semivertex"]
+    for name in ("Vehicle.thrust", "Vehicle.nose_semivertex"):  # the first (inline SI) set is applied
+        assert got[name] == si[name], name
     # environment.ssv (r_earth = 20925646.33 ft, i.e. 6378136.999999995 m) is not applied at all:
     assert got["Vehicle.r_earth"] == start and start != si["Vehicle.r_earth"]
 
