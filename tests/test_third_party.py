@@ -177,6 +177,12 @@ def extract(fmu: Path, dest: Path) -> Path:
 # logs through fmpy's default callbacks (simulate_fmu, simulate_ssp, FMU2Slave.instantiate()) in the
 # same process then jumps into freed memory (segfault). So each third-party engine runs in a process
 # of its own here -- as a third-party tool would -- through ``worker`` below.
+def _no_core_dump() -> None:
+    import resource
+
+    resource.setrlimit(resource.RLIMIT_CORE, (0, 0))
+
+
 def run_worker(job: str, tmp: Path, timeout: float = 300, check: bool = True, **kwargs: Any):
     """Run ``JOBS[job](**kwargs)`` in a fresh Python process; its arrays (or the process if not check)."""
     work = Path(tempfile.mkdtemp(prefix=f"{job}-", dir=tmp))
@@ -184,7 +190,8 @@ def run_worker(job: str, tmp: Path, timeout: float = 300, check: bool = True, **
     spec.write_text(json.dumps({"job": job, "out": str(out), "kwargs": kwargs}))
     code = (f"import sys; sys.path[:0] = {[str(HERE), str(ROOT)]!r}; import test_third_party as t; "
             "t.worker(sys.argv[1])")
-    proc = subprocess.run([sys.executable, "-c", code, str(spec)], capture_output=True, text=True, timeout=timeout)
+    proc = subprocess.run([sys.executable, "-c", code, str(spec)], capture_output=True, text=True, timeout=timeout,
+                          cwd=work, preexec_fn=_no_core_dump)  # libcosim crashes on purpose in two tests
     if not check:
         return proc
     assert proc.returncode == 0, f"{job}: exit {proc.returncode}\n{proc.stdout[-3000:]}\n{proc.stderr[-3000:]}"
