@@ -42,6 +42,10 @@ class FmuCallError(Exception):
         super().__init__(f"{component}.{call} at t={t!r}: {cause}")
 
 
+#: logger callback structs handed to fmpy's process-wide logger proxy (kept for the process's life)
+_CALLBACKS_ALIVE: list[Any] = []
+
+
 @dataclass
 class LogMessage:
     """A message the FMU passed to the logger callback."""
@@ -210,6 +214,10 @@ class Execution:
         except Exception:  # pragma: no cover - proxy unavailable: messages stay unformatted
             pass
         self._callbacks.append(cb)
+        # fmpy's logger proxy is one process-wide slot that keeps pointing at the last callback
+        # registered: it must never be freed, or a later FMU in this process that logs through
+        # fmpy's own callbacks calls freed memory (found with fmpy.ssp after a run)
+        _CALLBACKS_ALIVE.append(cb)
         return cb
 
     def instantiate(self, start_time: float, stop_time: float,

@@ -352,3 +352,22 @@ def test_same_fmu_twice_in_a_loop(tmp_path: Path) -> None:
     # y = 0.5*u + t with u = other's y at the previous point: y(0.5) = 0.5, y(1) = 0.25 + 1
     np.testing.assert_allclose(r.signals["A.y3"], [0.0, 0.5, 1.25])
     np.testing.assert_allclose(r.signals["B.y19"], [0.0, 0.5, 1.25])
+
+
+def test_fmpy_default_logger_still_works_after_a_run(tmp_path: Path) -> None:
+    """A run registers its logger in fmpy's process-wide logger proxy; fmpy's own SSP runner used
+    afterwards in the same process logs through that proxy and, before the fix, called freed
+    memory (segmentation fault, exit 139). In a subprocess, so that a crash fails only this test."""
+    import subprocess
+    import sys
+
+    from boostsim.build_all import build
+
+    build(tmp_path)
+    code = ("import gc, orchestrator\n"
+            "from fmpy.ssp.simulation import simulate_ssp\n"
+            f"r = orchestrator.run({str(tmp_path / 'BoostAscent.ssp')!r}, stop_time=0.5, progress=False)\n"
+            "del r; gc.collect()\n"
+            f"simulate_ssp({str(tmp_path / 'BoostAscent.ssp')!r}, stop_time=0.1, step_size=0.1)\n")
+    done = subprocess.run([sys.executable, "-W", "ignore", "-c", code], capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, (done.returncode, done.stderr[-2000:])
