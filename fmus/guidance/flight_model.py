@@ -114,6 +114,14 @@ def _bracketed(model: OnboardModel, v, h, hp, m, thrust, hpp, lo, hi, iterations
     """Illinois (modified regula falsi) on [lo, hi] where the secant iteration did not converge."""
     r_lo, _ = _residual(model, lo, v, h, hp, m, thrust, hpp)
     r_hi, _ = _residual(model, hi, v, h, hp, m, thrust, hpp)
+    bracketed = (r_lo > 0.0) != (r_hi > 0.0)
+    if not np.all(bracketed):  # no sign change: no root to refine (reported infeasible by the caller)
+        a = np.where(np.abs(r_lo) <= np.abs(r_hi), lo, hi)
+        idx = np.flatnonzero(bracketed)
+        if idx.size:
+            sub = (v[idx], h[idx], hp[idx], m[idx], thrust[idx], None if hpp is None else hpp[idx])
+            a[idx] = _bracketed(model, *sub, lo[idx], hi[idx], iterations)
+        return a
     a = lo.copy()
     kept = np.zeros(v.shape)  # +1: lo was replaced last time, -1: hi was
     for _ in range(iterations):
