@@ -15,7 +15,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy import optimize
 
-from .flight_model import OnboardModel, q_boundary_flight, quasi_steady
+from .flight_model import FlightCondition, OnboardModel, q_boundary_flight, quasi_steady
 from .spline import Profile
 
 
@@ -116,12 +116,12 @@ def _march_mass(v: np.ndarray, levels: np.ndarray, m_vdot: np.ndarray, thrust: n
     return np.array(mass), np.array(vdot)
 
 
-def _solve_levels(model, v, h, hp, levels, thrust, q_max, g_c=None):
-    """Quasi-steady solve at every (level, point); on A-B the q-boundary flight replaces it."""
+def _solve_levels(model: OnboardModel, v: np.ndarray, h: np.ndarray, hp: np.ndarray,
+                  levels: np.ndarray) -> FlightCondition:
+    """Quasi-steady solve (full thrust) at every (mass level, grid point)."""
     shape = levels.shape
-    fc = quasi_steady(model, np.broadcast_to(v, shape), np.broadcast_to(h, shape), np.broadcast_to(hp, shape),
-                      levels, thrust)
-    return fc
+    return quasi_steady(model, np.broadcast_to(v, shape), np.broadcast_to(h, shape), np.broadcast_to(hp, shape),
+                        levels, model.thrust)
 
 
 def evaluate(profile: Profile, model: OnboardModel, m_start: float, targets: Targets) -> Evaluation:
@@ -138,14 +138,14 @@ def evaluate(profile: Profile, model: OnboardModel, m_start: float, targets: Tar
     hp = profile.dh(v)
     m_lo = 0.03 * model.m0
     coarse = np.broadcast_to(np.geomspace(m_lo, max(m_start, 1.01 * m_lo), 5)[:, None], (5, v.size))
-    fc = _solve_levels(model, v, h, hp, coarse, model.thrust, q_max)
+    fc = _solve_levels(model, v, h, hp, coarse)
     thrust = np.full(v.shape, model.thrust)
     mass, _ = _march_mass(v, coarse, coarse * fc.vdot, thrust, model, m_start, m_lo)
     on_ab = np.zeros(v.shape, dtype=bool)
     v_a = v_b = g_c = math.nan
     for _ in range(2):  # the second pass re-marches with A-B found at the refined mass
         fine = np.maximum(mass[None, :] * np.array([0.94, 1.0, 1.06])[:, None], m_lo * np.array([1.0, 1.01, 1.02])[:, None])
-        fc = _solve_levels(model, v, h, hp, fine, model.thrust, q_max)
+        fc = _solve_levels(model, v, h, hp, fine)
         m_vdot = fine * fc.vdot
         thrust = np.full(v.shape, model.thrust)
         exact_q = fc.q[1]

@@ -8,7 +8,7 @@ computer or a user reads).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field, fields, replace
+from dataclasses import dataclass, fields, replace
 
 from . import aero, atmosphere, earth
 from .constants import BETA, DEG, FT, G0, LBF, MU_EARTH, OMEGA_EARTH, R_EARTH, RHO0, SLUG, DRAG_C1, DRAG_C2
@@ -305,4 +305,4 @@ class Vehicle:
         )
 
 
-__all__ = ["Vehicle", "VehicleParams", "Observation", "replace", "field"]
+__all__ = ["Vehicle", "VehicleParams", "Observation"]
