@@ -57,7 +57,7 @@ class GuidanceSettings:
     theta_min: float = -11.5 * DEG
     theta_max: float = 74.5 * DEG
     throttle_min: float = 0.3
-    mode: str = "scipy"  # "paper": SIGNUM steps (B3); "scipy": bounded L-BFGS-B (docs/guidance.md)
+    mode: str = "paper"  # "paper": SIGNUM steps (B3); "scipy": bounded L-BFGS-B (docs/guidance.md)
     h1_guess: float = 160_000.0 * FT
     h1p_guess: float = 5.0
     deviation_floor: float = 1_000.0 * FT  # m: |h_a - h_des| below this never re-plans
@@ -65,6 +65,7 @@ class GuidanceSettings:
     grid_points: int = 101
     gimbal_penalty: float = 0.5  # cost per rad of mean infeasible gimbal demand (docs/guidance.md)
     gimbal_margin: float = 4.0 * DEG  # authority kept in reserve for the feedback
+    signum_refinements: int = 2  # paper mode: SIGNUM step halvings after the paper's stop rule (0 = the paper)
     centrifugal: bool = True  # on-board model with V^2/r in Eq. (14) (docs/guidance.md)
 
     def validate(self) -> None:
@@ -77,6 +78,8 @@ class GuidanceSettings:
             raise ValueError(f"need v_final > v_junction > 0, got {self.v_final!r}, {self.v_junction!r}")
         if not self.theta_max > self.theta_min:
             raise ValueError(f"theta_max = {self.theta_max!r} must exceed theta_min = {self.theta_min!r}")
+        if not 0 <= self.signum_refinements <= 10:
+            raise ValueError(f"signum_refinements = {self.signum_refinements!r} must be in 0..10")
         if not 0.0 < self.throttle_min <= 1.0:
             raise ValueError(f"throttle_min = {self.throttle_min!r} must be in (0, 1]")
         for name in ("q_max", "epsilon", "h_final", "step_h1", "step_h1p", "tolerance"):
@@ -87,7 +90,7 @@ class GuidanceSettings:
         return payload.Targets(self.v_junction, self.v_final, self.h_final, self.hp_final, self.q_max,
                                self.h1_max, self.step_h1, self.step_h1p, self.tolerance,
                                self.max_iterations, self.grid_points, self.theta_max, self.theta_min,
-                               self.gimbal_penalty, self.gimbal_margin)
+                               self.gimbal_penalty, self.gimbal_margin, signum_refinements=self.signum_refinements)
 
 
 @dataclass(frozen=True)

@@ -82,6 +82,7 @@ SETTINGS = {
 INTEGER_SETTINGS = {
     "max_iterations": "Iteration limit of the profile optimiser",
     "grid_points": "Velocity grid points of the J integral",
+    "signum_refinements": "Paper mode: SIGNUM step halvings after the paper's stop rule (0 = exactly the paper)",
 }
 
 #: outputs: name -> (Commands field or callable name, type, unit, display unit, description)
@@ -132,7 +133,7 @@ class Guidance(FmuAdapter):
         for name, desc in INTEGER_SETTINGS.items():
             setattr(self, name, getattr(gs, name))
             self.declare(name, "parameter", desc, type_="Integer")
-        self.optimizer = 0
+        self.optimizer = 0 if gs.mode == "paper" else 1
         self.declare("optimizer", "parameter", "Profile optimiser: 0 the paper's SIGNUM steps (B3), "
                      "1 bounded L-BFGS-B (scipy)", type_="Integer")
         self.centrifugal = gs.centrifugal

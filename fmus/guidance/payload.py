@@ -39,6 +39,7 @@ class Targets:
     gimbal_penalty: float = 0.5  # cost per rad of mean gimbal demand outside the limits
     gimbal_margin: float = 0.0  # rad kept in reserve inside each limit for the feedback
     h1p_max: float = 100.0  # s, search bound of the modern optimiser
+    signum_refinements: int = 0  # SIGNUM step halvings after the paper's stop (0 = the paper)
 
 
 @dataclass
@@ -284,7 +285,9 @@ def optimise_signum(start: Start, m_start: float, model: OnboardModel, targets: 
     """The paper's SIGNUM gradient steps, Eq. (B3), with h_1' >= 0 and h_1 <= h_1max.
 
     The sign is that of dJ/dp (Eq. B4) less the gradient of the feasibility penalty; the
-    search stops when the cost falls by more than the tolerance, or returns to a visited point.
+    search stops when the cost falls by more than the tolerance, or returns to a visited point
+    (the paper's rule). With ``targets.signum_refinements`` = k > 0 (not the paper's), it then
+    halves both steps and goes on from the best point, k times.
     """
     h1, h1p = _clip(start, targets, h1, h1p)
     prof = build_profile(start, targets, h1, h1p)
@@ -293,22 +296,30 @@ def optimise_signum(start: Start, m_start: float, model: OnboardModel, targets: 
     history = [(h1, h1p, ev.cost)]
     converged = False
     it = 0
-    for it in range(1, targets.max_iterations + 1):
-        b1, b2 = best[0], best[1]
-        g1, g2 = sensitivities(best[3], model, best[2])
-        p1, p2 = _penalty_gradient(start, m_start, model, targets, b1, b2, best[2])
-        n1, n2 = _clip(start, targets, b1 + targets.step_h1 * np.sign(g1 - p1), b2 + targets.step_h1p * np.sign(g2 - p2))
-        if (n1, n2) == (b1, b2) or any(abs(n1 - a) < 1e-6 and abs(n2 - b) < 1e-9 for a, b, _ in history):
-            converged = True  # pinned on the constraints, or oscillating about the optimum
-            break
-        prof = build_profile(start, targets, n1, n2)
-        ev = evaluate(prof, model, m_start, targets)
-        history.append((n1, n2, ev.cost))
-        if ev.cost < best[2].cost - targets.tolerance:
-            converged = True
-            break
-        if ev.cost >= best[2].cost or not best[2].feasible:
-            best = (n1, n2, ev, prof)
+    scale = 1.0
+    for level in range(targets.signum_refinements + 1):
+        visited = [(best[0], best[1])]
+        converged = False
+        while it < targets.max_iterations:
+            it += 1
+            b1, b2 = best[0], best[1]
+            g1, g2 = sensitivities(best[3], model, best[2])
+            p1, p2 = _penalty_gradient(start, m_start, model, targets, b1, b2, best[2])
+            n1, n2 = _clip(start, targets, b1 + scale * targets.step_h1 * np.sign(g1 - p1),
+                           b2 + scale * targets.step_h1p * np.sign(g2 - p2))
+            if (n1, n2) == (b1, b2) or any(abs(n1 - a) < 1e-6 and abs(n2 - b) < 1e-9 for a, b in visited):
+                converged = True  # pinned on the constraints, or oscillating about the optimum
+                break
+            prof = build_profile(start, targets, n1, n2)
+            ev = evaluate(prof, model, m_start, targets)
+            history.append((n1, n2, ev.cost))
+            visited.append((n1, n2))
+            if ev.cost < best[2].cost - targets.tolerance:
+                converged = True
+                break
+            if ev.cost >= best[2].cost or not best[2].feasible:
+                best = (n1, n2, ev, prof)
+        scale *= 0.5
     return OptimisationResult(best[0], best[1], best[2].J, it, converged and best[2].feasible, best[2], best[3], history)
 
 
