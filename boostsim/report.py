@@ -115,14 +115,22 @@ def initial_optimum(params: dict[str, Any]) -> dict[str, dict[str, float]]:
                          aero.drag_area(vp.m0, vp.drag_c1, vp.drag_c2), vp.rho0, vp.beta, vp.mu, vp.r_earth,
                          v_surface(vp.omega, vp.r_earth, vp.latitude0), centrifugal=gs.centrifugal)
     start = (model.v_surface, 0.0, 0.0)
+    base = gs.targets().__dict__
+    cases = {
+        "paper's algorithm as printed (SIGNUM, its stop rule, J of Eq. B2)":
+            (payload.optimise_signum, {"gimbal_penalty": 0.0, "signum_refinements": 0}),
+        "nominal: SIGNUM + %d step halvings + feasibility penalty" % gs.signum_refinements:
+            (payload.optimise_signum, {}),
+        "modern: L-BFGS-B + feasibility penalty": (payload.optimise_scipy, {}),
+        "modern: L-BFGS-B, J of Eq. B2": (payload.optimise_scipy, {"gimbal_penalty": 0.0}),
+    }
     out = {}
-    for label, penalty in (("with feasibility penalty", gs.gimbal_penalty), ("paper's J (no penalty)", 0.0)):
-        targets = payload.Targets(**{**gs.targets().__dict__, "gimbal_penalty": penalty})
-        for mode, optimise in (("paper", payload.optimise_signum), ("scipy", payload.optimise_scipy)):
-            t0 = time.perf_counter()
-            r = optimise(start, vp.m0, model, targets, gs.h1_guess, gs.h1p_guess)
-            out[f"{mode}, {label}"] = {"h1_ft": r.h1 / FT, "h1p_s": r.h1p, "J": r.J,
-                                       "iterations": r.iterations, "ms": 1000 * (time.perf_counter() - t0)}
+    for label, (optimise, changes) in cases.items():
+        targets = payload.Targets(**{**base, **changes})
+        t0 = time.perf_counter()
+        r = optimise(start, vp.m0, model, targets, gs.h1_guess, gs.h1p_guess)
+        out[label] = {"h1_ft": r.h1 / FT, "h1p_s": r.h1p, "J": r.J, "iterations": r.iterations,
+                      "ms": 1000 * (time.perf_counter() - t0)}
     return out
 
 
@@ -265,17 +273,16 @@ def comparison(nominal: Case, half_step: Case, sweep: list[tuple[float, float]],
         by_alpha = {a: j for a, j, *_ in sweep}
         if 0.0 in by_alpha and 15.0 in by_alpha:
             alpha_gain = 100 * (by_alpha[15.0] / by_alpha[0.0] - 1)
-    nominal_t0 = t0.get("scipy, with feasibility penalty") or next(iter(t0.values()))
-    paper_t0 = t0.get("paper, paper's J (no penalty)")
+    paper_t0 = next(iter(t0.values()))  # the paper's algorithm as printed
     ins, ins2 = s.get("insertion", {}), half_step.summary.get("insertion", {})
     rows = [
         ("status", "orbit", s["status"], "criteria: |h - h_f| <= 7,000 ft, |gamma_i| <= 1 deg, perigee > 300,000 ft"),
         ("h_1 of the t = 0 profile (ft)", PAPER["h1_initial_ft"], s["h1_initial_ft"], "nominal optimiser (see t = 0 table)"),
         ("h_1' of the t = 0 profile (s)", PAPER["h1p_initial_s"], s["h1p_initial_s"], ""),
         ("J predicted at t = 0", PAPER["J_initial"], s["J_initial_predicted"], ""),
-        ("J predicted at t = 0, paper's algorithm and J", PAPER["J_initial"], paper_t0["J"] if paper_t0 else None,
-         "SIGNUM (B3), no feasibility penalty: h_1 = %.0f ft, h_1' = %.1f s" % (paper_t0["h1_ft"], paper_t0["h1p_s"])
-         if paper_t0 else ""),
+        ("J predicted at t = 0 by the paper's algorithm as printed", PAPER["J_initial"], paper_t0["J"],
+         "SIGNUM (B3) with its stop rule, J of Eq. (B2): h_1 = %.0f ft, h_1' = %.1f s"
+         % (paper_t0["h1_ft"], paper_t0["h1p_s"])),
         ("J predicted by the terminal segment", PAPER["J_terminal"], s["J_terminal_predicted"], ""),
         ("payload ratio m_p/m0 flown", PAPER["payload_ratio"], s["payload_ratio"],
          "%+.1f%% vs the paper" % (100 * (s["payload_ratio"] / PAPER["payload_ratio"] - 1))),
@@ -294,7 +301,6 @@ def comparison(nominal: Case, half_step: Case, sweep: list[tuple[float, float]],
         ("step 0.1 -> 0.05 s: altitude at V_f (change, %)", "< 0.1", 100 * abs(ins2["h_ft"] / ins["h_ft"] - 1) if ins and ins2 else None,
          "interpolated to V_i = V_f"),
         ("step 0.1 -> 0.05 s: payload ratio at V_f (change)", "< 0.001", abs(ins2["payload_ratio"] - ins["payload_ratio"]) if ins and ins2 else None, ""),
-        ("nominal t = 0 optimum", "", "h_1 = %.0f ft, h_1' = %.2f s" % (nominal_t0["h1_ft"], nominal_t0["h1p_s"]), ""),
     ]
     return rows
 
