@@ -41,13 +41,18 @@ ROOT = HERE.parent
 STEP = 0.1
 STATE = ("h", "V_i", "gamma_i", "m")  # the cutoff state compared between engines (Vehicle outputs)
 TYPE_CODE = {"Real": "r", "Integer": "i", "Boolean": "b"}  # host.c reference prefixes
-# Cutoff-state agreement expected between masters that are not bit-identical. The nominal mission is
-# itself only this well defined: perturbing Vehicle.m0 by 1-3 ulp (6e-11 kg) in orchestrator jacobi runs
-# moves the cutoff by +-1 step (0.1 s, 112 kg of propellant), h over 214 m, V_i over 11 m/s and gamma_i
-# over 0.86 mrad (``python tests/test_third_party.py sensitivity BUILD``; the guidance's re-plans turn
-# 1e-12 differences into 1e-3). Bounds: about twice that spread, and for t and m room for the one-step
-# latency of Jacobi vs Gauss-Seidel (measured 0.2 s / 465 kg); numbers in docs/third-party.md.
-MISSION_TOLERANCE = {"t": 0.5, "h": 500.0, "V_i": 25.0, "gamma_i": 2e-3, "m": 800.0}
+# Cutoff-state agreement expected between masters that are not bit-identical. Two effects set it:
+# (1) the mission's own sensitivity: perturbing Vehicle.m0 by 1-3 ulp in orchestrator jacobi runs
+#     (``python tests/test_third_party.py sensitivity BUILD``) moved the cutoff state by up to 214 m,
+#     11 m/s and 0.86 mrad with the earlier default optimiser (L-BFGS-B) and by < 1e-9 with the
+#     current one (SIGNUM + step halvings);
+# (2) the one-step latency of a Jacobi-like master (libcosim) against Gauss-Seidel: the cutoff comes
+#     up to one step later, i.e. at up to one more step of the cutoff acceleration (~175 m/s^2,
+#     17.5 m/s per 0.1 s step) above V_f; measured jacobi - gauss-seidel at the first cutoff sample:
+#     dt = +0.1 s, dh = +2.2 m, dV_i = +28.8 m/s, dgamma_i = -5.7e-4 rad, dm = -247 kg.
+# Bounds: V_i two steps of the cutoff acceleration (35 m/s) plus margin, the others about twice the
+# spread of (1) plus (2); numbers in docs/third-party.md.
+MISSION_TOLERANCE = {"t": 0.5, "h": 500.0, "V_i": 40.0, "gamma_i": 2e-3, "m": 800.0}
 
 
 # -- the system as the orchestrator sees it -----------------------------------------------------
