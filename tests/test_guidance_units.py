@@ -433,14 +433,15 @@ def test_b4_against_the_true_J_has_the_right_sign(model: OnboardModel, h1_ft, h1
         assert np.sign(got) == np.sign(ref)
 
 
-@pytest.mark.xfail(reason="open problem: J depends on payload.evaluate's mass_levels by ~2 % (6 levels: m*Vdot "
-                          "is not linear in m between levels a factor 2 apart)", strict=False)
-def test_J_converged_in_mass_levels(model: OnboardModel) -> None:
+def test_J_converged_in_the_grid(model: OnboardModel) -> None:
+    """J of the 101-point grid (the default) within 1.5 % of a 1,601-point one: the mass march
+    interpolates between three mass levels +-6 % around a first march, so the grid (and the
+    location of A and B on it) is what limits the accuracy."""
     tg = targets()
     prof = payload.build_profile(pad_start(model), tg, 160_000.0 * FT, 0.0)
     coarse = payload.evaluate(prof, model, model.m0, tg).J
-    fine = payload.evaluate(prof, model, model.m0, tg, mass_levels=24).J
-    assert coarse == pytest.approx(fine, rel=5e-3)
+    fine = payload.evaluate(prof, model, model.m0, dataclasses.replace(tg, grid_points=1601)).J
+    assert coarse == pytest.approx(fine, rel=1.5e-2)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -510,17 +511,12 @@ def test_optimisers_reach_nearby_optima(multistart, penalty) -> None:
     assert best_by_mode[0] == pytest.approx(best_by_mode[1], rel=0.02)
 
 
-@pytest.mark.xfail(reason="open problem: SIGNUM (Eq. B3) stops at the first diagonal step that lowers the cost; "
-                          "from h_1 = 100,000 ft it ends ~15-40 % below the optimum", strict=False)
 def test_signum_from_a_low_start(multistart) -> None:
     rows = multistart[("paper", 0.0)]
     best = max(r.evaluation.cost for _, r, _ in rows)
     assert all(r.evaluation.cost >= best - 0.05 * best for _, r, _ in rows)
 
 
-@pytest.mark.xfail(reason="open problem: optimise_scipy started on the h_1max bound stops after one iteration "
-                          "(L-BFGS-B ftol=1e-6 is absolute for |cost| < 1 and its first projected-gradient step "
-                          "is |g| ~ 1e-4 s long)", strict=False)
 def test_scipy_from_the_upper_h1_bound(model: OnboardModel) -> None:
     tg = targets(gimbal_penalty=0.0)
     start = pad_start(model)
@@ -579,8 +575,6 @@ def test_infeasible_start_is_an_event_and_holds_the_command(model: OnboardModel,
     assert_finite(c)
 
 
-@pytest.mark.xfail(reason="open problem: while no profile exists (failed first plan) step() re-plans at every "
-                          "call, ignoring replan_interval (~0.1-4 s of optimisation per 0.1 s step)", strict=False)
 def test_failed_first_plan_is_retried_no_sooner_than_the_interval(model: OnboardModel) -> None:
     gc, _ = computer(model, mode="paper")
     for k in range(5):  # 0.4 s < replan_interval = 1 s
