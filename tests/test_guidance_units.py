@@ -648,3 +648,8 @@ def test_garbage_navigation_never_raises(model: OnboardModel, field: str, value:
     assert_finite(c)
     c = gc.step(dataclasses.replace(nav, t=1.1))
     assert_finite(c)
+
+
+def test_signum_refinements_out_of_range_is_named() -> None:
+    with pytest.raises(ValueError, match="signum_refinements"):
+        GuidanceSettings(signum_refinements=11).validate()
