@@ -98,6 +98,9 @@ class FlightCondition:
     theta_t: np.ndarray
     feasible: np.ndarray  # the force balance has a solution with Vdot > 0
 
+    def reshaped(self, shape: tuple[int, ...]) -> "FlightCondition":
+        return FlightCondition(*(getattr(self, f).reshape(shape) for f in self.__dataclass_fields__))
+
 
 @dataclass(frozen=True)
 class _Air:
@@ -239,36 +242,25 @@ def _balance(model: OnboardModel, v, h, hp, m, thrust, vdot, normal_accel):
     return b.rhs, gi, ge, b.ve, b.q, b.lift, b.drag, theta, b.feasible
 
 
-def _residual(model: OnboardModel, a, v, h, hp, m, thrust, hpp, air: _Air | None = None):
-    """Eq. (13) right-hand side minus the trial Vdot, and the balance it came from."""
-    b = _balance_at(model, air if air is not None else _air(model, v, h), v, hp, m, thrust, a, hpp)
-    return b.rhs - a, b
-
-
-def _subset(air: _Air, idx: np.ndarray) -> _Air:
-    return _Air(*(getattr(air, f)[idx] for f in ("half_rho", "sound", "g", "g_n", "r")))
-
-
-def _bracketed(model: OnboardModel, v, h, hp, m, thrust, hpp, lo, hi, iterations: int, air: _Air):
-    """Illinois (modified regula falsi) on [lo, hi] where the secant iteration did not converge."""
-    r_lo, _ = _residual(model, lo, v, h, hp, m, thrust, hpp, air)
-    r_hi, _ = _residual(model, hi, v, h, hp, m, thrust, hpp, air)
+def _bracketed(newton: "_Newton", lo: np.ndarray, hi: np.ndarray, iterations: int) -> np.ndarray:
+    """Illinois (modified regula falsi) on [lo, hi] where the Newton iteration did not converge."""
+    r_lo, _ = newton.residual(lo, slope=False)
+    r_hi, _ = newton.residual(hi, slope=False)
     bracketed = (r_lo > 0.0) != (r_hi > 0.0)
     if not np.all(bracketed):  # no sign change: no root to refine (reported infeasible by the caller)
         a = np.where(np.abs(r_lo) <= np.abs(r_hi), lo, hi)
         idx = np.flatnonzero(bracketed)
         if idx.size:
-            sub = (v[idx], h[idx], hp[idx], m[idx], thrust[idx], None if hpp is None else hpp[idx])
-            a[idx] = _bracketed(model, *sub, lo[idx], hi[idx], iterations, _subset(air, idx))
+            a[idx] = _bracketed(newton.subset(idx), lo[idx], hi[idx], iterations)
         return a
     a = lo.copy()
-    kept = np.zeros(v.shape)  # +1: lo was replaced last time, -1: hi was
+    kept = np.zeros(lo.shape)  # +1: lo was replaced last time, -1: hi was
     for _ in range(iterations):
         denom = r_lo - r_hi
         safe = np.abs(denom) > 0
         a = np.where(safe, (lo * -r_hi + hi * r_lo) / np.where(safe, denom, 1.0), 0.5 * (lo + hi))
         a = np.minimum(np.maximum(a, np.minimum(lo, hi)), np.maximum(lo, hi))
-        r_a, _ = _residual(model, a, v, h, hp, m, thrust, hpp, air)
+        r_a, _ = newton.residual(a, slope=False)
         like_lo = (r_a > 0.0) == (r_lo > 0.0)
         r_hi = np.where(like_lo, np.where(kept > 0, 0.5 * r_hi, r_hi), r_a)
         r_lo = np.where(like_lo, r_a, np.where(kept < 0, 0.5 * r_lo, r_lo))
@@ -280,38 +272,93 @@ def _bracketed(model: OnboardModel, v, h, hp, m, thrust, hpp, lo, hi, iterations
     return a
 
 
-def quasi_steady(model: OnboardModel, v: np.ndarray, h: np.ndarray, hp: np.ndarray, m: np.ndarray,
-                 thrust: np.ndarray | float, hpp: np.ndarray | None = None, iterations: int = 30,
-                 guess: np.ndarray | None = None) -> FlightCondition:
-    """Solve Eqs. (13)-(15) for Vdot and theta_T at each point (vectorised).
+class _Newton:
+    """Eqs. (13)-(15) written for the Newton iteration on Vdot at fixed (V_i, h, h', m, T): what does not
+    depend on Vdot is computed once per solve. With sin(gamma_i) = s, cos(gamma_i) = c and
+    u = V_i - V_0 c, the relative angle gamma_e - gamma_i has sin = V_0 s / V_e and cos = u / V_e, so
+    L sin + D cos and D sin - L cos of it are rho/2 V_e times (S_W C_L V_0 s + C_D A u) and
+    (C_D A V_0 s - S_W C_L u), and V_e^2 = (V_i - V_0)^2 + 2 V_i V_0 s^2 / (1 + c) (no cancellation on
+    the pad). The same equations as :func:`_balance_at` (tests), in about half the array operations."""
+
+    def __init__(self, model: OnboardModel, air: _Air, v, hp, m, thrust, hpp) -> None:
+        geo = model.geometry
+        self.v, self.v0 = v, model.v_surface
+        self.k = hp / v  # d sin(gamma_i) / d Vdot, Eq. (15)
+        self.d0sq = (v - model.v_surface) ** 2
+        self.b = 2.0 * model.v_surface * v
+        self.half_rho, self.sound, self.sound5 = air.half_rho, air.sound, 5.0 * air.sound
+        self.cl_area = tuple(geo.wing_area * cl for cl in model.lift_coefficients)
+        self.cda, self.cda_v0 = model.drag_area, model.drag_area * model.v_surface
+        self.mgn, self.g = m * air.g_n, air.g
+        self.m, self.inv_m, self.thrust, self.inv_t = m, 1.0 / m, thrust, 1.0 / thrust
+        self.m_curv = None if hpp is None else m * (hpp - hp / v)  # m V gamma_dot = m_curv Vdot^2 / c, Eq. (16)
+
+    def subset(self, idx: np.ndarray) -> "_Newton":
+        out = object.__new__(_Newton)
+        for name, value in self.__dict__.items():
+            out.__dict__[name] = value[idx] if isinstance(value, np.ndarray) and value.ndim else value
+        return out
+
+    def residual(self, a: np.ndarray, slope: bool = True) -> tuple[np.ndarray, np.ndarray | None]:
+        """r = F(Vdot) - Vdot and, with ``slope``, dr/dVdot (the chain rule through Eqs. 13-16)."""
+        raw = self.k * a
+        s = np.minimum(np.maximum(raw, -1.0), 1.0)  # Eq. (15)
+        s2 = s * s
+        c = np.sqrt(1.0 - s2)
+        ve = np.sqrt(self.d0sq + self.b * s2 / (1.0 + c))
+        u = self.v - self.v0 * c
+        low, mid, high = self.cl_area
+        cla = np.where(ve < self.sound, low, np.where(ve < self.sound5, mid, high))  # C_L by Mach regime
+        hv = self.half_rho * ve
+        x = self.cda_v0 * s - cla * u
+        y = (cla * self.v0) * s + self.cda * u
+        sr = self.mgn * c + hv * x  # T sin(theta_T - gamma_i), Eq. (14)
+        if self.m_curv is not None:
+            c_floor = np.maximum(c, 1e-6)
+            sr = sr + self.m_curv * a * a / c_floor
+        sr = sr * self.inv_t
+        src = np.minimum(np.maximum(sr, -1.0), 1.0)
+        cr = np.sqrt(1.0 - src * src)
+        r = (self.thrust * cr - hv * y) * self.inv_m - self.g * s - a  # Eq. (13)
+        if not slope:
+            return r, None
+        ds = np.where(np.abs(raw) > 1.0, 0.0, self.k)
+        dc = -s / np.maximum(c, 1e-300) * ds
+        dve = -0.5 * self.b * dc / np.maximum(ve, 1e-300)
+        du = -self.v0 * dc
+        dhv = self.half_rho * dve
+        dsr = self.mgn * dc + dhv * x + hv * (self.cda_v0 * ds - cla * du)
+        if self.m_curv is not None:
+            dc_floor = np.where(c > 1e-6, dc, 0.0)
+            dsr = dsr + self.m_curv * a * (2.0 - a * dc_floor / c_floor) / c_floor
+        dcr = np.where(np.abs(sr) < 1.0, -src / np.where(cr > 0.0, cr, 1.0), 0.0) * (dsr * self.inv_t)
+        dr = (self.thrust * dcr - dhv * y - hv * ((cla * self.v0) * ds + self.cda * du)) * self.inv_m - self.g * ds - 1.0
+        return r, dr
+
+
+def solve_flat(model: OnboardModel, air: _Air, v: np.ndarray, hp: np.ndarray, m: np.ndarray, thrust: np.ndarray,
+               hpp: np.ndarray | None = None, guess: np.ndarray | None = None, iterations: int = 30) -> np.ndarray:
+    """Vdot of Eqs. (13)-(15) at each point: 1-D arrays of one size, ``air`` for the same points.
 
     With ``hpp`` the normal acceleration V gamma_dot of Eq. (16) (Vddot neglected as in the
     paper) is included (the control law, Eq. 17); without it gamma_dot = 0 (Appendix B).
     Newton steps on r(Vdot) = F(Vdot) - Vdot with the analytic dF/dVdot, from ``guess`` (a
     nearby solution, e.g. at another mass) or from the thrust acceleration, converge in a few
     passes where the balance is smooth; points where they do not are solved by bracketing.
-    All points are solved together: the altitude terms once, every iteration one array pass.
+    All points are solved together, every iteration one array pass.
     """
-    v = np.asarray(v, dtype=float)
-    shape = v.shape
-    flat = [np.broadcast_to(np.asarray(x, dtype=float), shape).ravel() for x in (v, h, hp, m, thrust)]
-    hpp_flat = None if hpp is None else np.broadcast_to(np.asarray(hpp, dtype=float), shape).ravel()
-    v1, h1, hp1, m1, t1 = flat
-    air = _air(model, v1, h1)
-    lo = np.full(v1.shape, 1e-6)
-    hi = np.minimum(3.0 * t1 / m1, (1.0 - 1e-9) * v1 / np.maximum(hp1, 1e-12))
-    start = t1 / m1 if guess is None else np.broadcast_to(np.asarray(guess, dtype=float), shape).ravel()
-    a = np.minimum(np.maximum(start, lo), hi)
-    live = np.arange(v1.size)  # points still iterating; the arrays shrink once most have converged
+    lo = np.full(v.shape, 1e-6)
+    hi = np.minimum(3.0 * thrust / m, (1.0 - 1e-9) * v / np.maximum(hp, 1e-12))
+    a = np.minimum(np.maximum(thrust / m if guess is None else guess, lo), hi)
+    live = np.arange(v.size)  # points still iterating; the arrays shrink once most have converged
     pinned = []  # points whose residual keeps its sign at a bound: no root inside, for the bracketing
     # safeguarded Newton: [below, above] holds the root as far as the residuals seen so far
     # tell (r > 0 below it, r < 0 above); a step leaving it is replaced by the midpoint
-    args = (air, v1, hp1, m1, t1, hpp_flat, lo, hi, lo.copy(), hi.copy())
+    everywhere = newton = _Newton(model, air, v, hp, m, thrust, hpp)
+    lo_l, hi_l, below, above = lo, hi, lo.copy(), hi.copy()
     for _ in range(12):
-        air_l, v_l, hp_l, m_l, t_l, hpp_l, lo_l, hi_l, below, above = args
         a_l = a[live]
-        b = _balance_at(model, air_l, v_l, hp_l, m_l, t_l, a_l, hpp_l, derivative=True)
-        r = b.rhs - a_l
+        r, dr = newton.residual(a_l)
         going = np.abs(r) > 1e-9 * np.maximum(1.0, np.abs(a_l))
         rising = r > 0.0
         at_bound = going & np.where(rising, a_l >= hi_l, a_l <= lo_l)
@@ -323,36 +370,63 @@ def quasi_steady(model: OnboardModel, v: np.ndarray, h: np.ndarray, hp: np.ndarr
             break
         below = np.where(rising, a_l, below)
         above = np.where(rising, above, a_l)
-        slope = b.d_rhs - 1.0
-        steep = slope < -1e-12  # r falls through its root; otherwise Newton points the wrong way
-        newton = a_l - r / np.where(steep, slope, -1.0)
-        inside = steep & (newton > below) & (newton < above)
+        steep = dr < -1e-12  # r falls through its root; otherwise Newton points the wrong way
+        step = a_l - r / np.where(steep, dr, -1.0)
+        inside = steep & (step > below) & (step < above)
         # outside: bisect; but first try the bound itself while no residual of the other sign was seen
         fallback = np.where(rising & (above >= hi_l), hi_l,
                             np.where(~rising & (below <= lo_l), lo_l, 0.5 * (below + above)))
-        a[live] = np.where(going, np.where(inside, newton, fallback), a_l)
+        a[live] = np.where(going, np.where(inside, step, fallback), a_l)
         if np.count_nonzero(going) < 0.5 * going.size:
             keep = np.flatnonzero(going)
             live = live[keep]
-            args = (_subset(air_l, keep), v_l[keep], hp_l[keep], m_l[keep], t_l[keep],
-                    None if hpp_l is None else hpp_l[keep], lo_l[keep], hi_l[keep], below[keep], above[keep])
-        else:
-            args = (air_l, v_l, hp_l, m_l, t_l, hpp_l, lo_l, hi_l, below, above)
+            newton = newton.subset(keep)
+            lo_l, hi_l, below, above = lo_l[keep], hi_l[keep], below[keep], above[keep]
     else:  # the last step's result has not been checked yet
-        air_l, v_l, hp_l, m_l, t_l, hpp_l = args[:6]
         a_l = a[live]
-        r = _balance_at(model, air_l, v_l, hp_l, m_l, t_l, a_l, hpp_l).rhs - a_l
+        r, _ = newton.residual(a_l, slope=False)
         live = live[np.abs(r) > 1e-9 * np.maximum(1.0, np.abs(a_l))]
     live = np.concatenate([live, *pinned]) if pinned else live
     if live.size:  # not converged: bracketing
-        sub = (v1[live], h1[live], hp1[live], m1[live], t1[live], None if hpp_flat is None else hpp_flat[live])
-        a[live] = _bracketed(model, *sub, lo[live], hi[live], iterations, _subset(air, live))
-    b = _balance_at(model, air, v1, hp1, m1, t1, a, hpp_flat)
-    r = b.rhs - a
+        a[live] = _bracketed(everywhere.subset(live), lo[live], hi[live], iterations)
+    return a
+
+
+def solve_vdot(model: OnboardModel, v: np.ndarray, h: np.ndarray, hp: np.ndarray, m: np.ndarray,
+               thrust: np.ndarray | float, hpp: np.ndarray | None = None, iterations: int = 30,
+               guess: np.ndarray | None = None) -> np.ndarray:
+    """Vdot of Eqs. (13)-(15) at each point (arrays broadcast together): :func:`solve_flat`."""
+    v = np.asarray(v, dtype=float)
+    shape = v.shape
+    v1, h1, hp1, m1, t1 = (np.broadcast_to(np.asarray(x, dtype=float), shape).ravel() for x in (v, h, hp, m, thrust))
+    flat = None if hpp is None else np.broadcast_to(np.asarray(hpp, dtype=float), shape).ravel()
+    start = None if guess is None else np.broadcast_to(np.asarray(guess, dtype=float), shape).ravel()
+    return solve_flat(model, _air(model, v1, h1), v1, hp1, m1, t1, flat, start, iterations).reshape(shape)
+
+
+def flight_condition(model: OnboardModel, v, h, hp, m, thrust, vdot, hpp=None, air: _Air | None = None) -> FlightCondition:
+    """The flight quantities of Eqs. (13)-(16) at the solved ``vdot`` (1-D arrays of one size; ``air``
+    for the same points when the caller has it)."""
+    b = _balance_at(model, _air(model, v, h) if air is None else air, v, hp, m, thrust, vdot, hpp)
+    r = b.rhs - vdot
     gi, ge, theta = b.angles()
-    feasible = b.feasible & (np.abs(r) <= 1e-6 * np.maximum(1.0, np.abs(a)) + 1e-3) & (a > 1e-5)
-    out = [x.reshape(shape) for x in (a, gi, ge, b.ve, b.q, b.lift, b.drag, theta, feasible)]
-    return FlightCondition(*out)
+    feasible = b.feasible & (np.abs(r) <= 1e-6 * np.maximum(1.0, np.abs(vdot)) + 1e-3) & (vdot > 1e-5)
+    return FlightCondition(vdot, gi, ge, b.ve, b.q, b.lift, b.drag, theta, feasible)
+
+
+def quasi_steady(model: OnboardModel, v: np.ndarray, h: np.ndarray, hp: np.ndarray, m: np.ndarray,
+                 thrust: np.ndarray | float, hpp: np.ndarray | None = None, iterations: int = 30,
+                 guess: np.ndarray | None = None) -> FlightCondition:
+    """Solve Eqs. (13)-(15) for Vdot and theta_T at each point (vectorised): :func:`solve_flat`, then
+    the flight quantities there (:func:`flight_condition`)."""
+    v = np.asarray(v, dtype=float)
+    shape = v.shape
+    v1, h1, hp1, m1, t1 = (np.broadcast_to(np.asarray(x, dtype=float), shape).ravel() for x in (v, h, hp, m, thrust))
+    flat = None if hpp is None else np.broadcast_to(np.asarray(hpp, dtype=float), shape).ravel()
+    start = None if guess is None else np.broadcast_to(np.asarray(guess, dtype=float), shape).ravel()
+    air = _air(model, v1, h1)
+    a = solve_flat(model, air, v1, hp1, m1, t1, flat, start, iterations)
+    return flight_condition(model, v1, h1, hp1, m1, t1, a, flat, air).reshaped(shape)
 
 
 def q_boundary_altitude(model: OnboardModel, v_earth: np.ndarray, q_max: float) -> np.ndarray:

@@ -15,7 +15,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .flight_model import FlightCondition, OnboardModel, balance_partials, q_boundary_flight, quasi_steady
+from .flight_model import (OnboardModel, _Air, _air, balance_partials, flight_condition, q_boundary_flight,
+                           solve_flat)
 from .scalar_search import minimise_bounded
 from .spline import Profile
 
@@ -109,46 +110,77 @@ def _march_mass(v: np.ndarray, levels: np.ndarray, m_vdot: np.ndarray, thrust: n
     """Integrate dm/dV = -T/(Isp g0 Vdot(V, m)) along the grid (Heun).
 
     ``levels[k, j]`` are trial masses at grid point j (increasing in k) and ``m_vdot[k, j]``
-    the solved m*Vdot there, which is nearly linear in m between close levels. (A recurrence
-    along V: plain floats, the level found by bisection.)
+    the solved m*Vdot there, which is nearly linear in m between close levels: Vdot = A/m + B
+    in each interval (the end ones extended). A recurrence along V: plain floats, the interval
+    found by comparison (three levels) or bisection.
     """
     n = v.size
-    lv = levels.T.tolist()
-    cols = m_vdot.T.tolist()
+    slope = (m_vdot[1:] - m_vdot[:-1]) / (levels[1:] - levels[:-1])  # B per interval and grid point
+    intercept = (m_vdot[:-1] - slope * levels[:-1]).T.tolist()  # A
+    slope = slope.T.tolist()
     flow = (thrust / (model.isp * model.g0)).tolist()
     dv = np.diff(v).tolist()
-    last = levels.shape[0] - 2
-    search = bisect.bisect_right
-
-    def accel(j: int, m: float) -> float:
-        lj, col = lv[j], cols[j]
-        k = search(lj, m, 1, last + 1) - 1  # the interval [lj[k], lj[k+1]] holding m (end ones beyond)
-        return (col[k] + (col[k + 1] - col[k]) * ((m - lj[k]) / (lj[k + 1] - lj[k]))) / m
-
+    floor_a = MIN_MARCH_ACCELERATION
     mass = [0.0] * n
     vdot = [0.0] * n
     m = m_start
-    for j in range(n):
+    if levels.shape[0] == 3:  # one inner level: the interval is a comparison
+        inner = levels[1].tolist()
+
+        def accel(j: int, m: float) -> float:
+            k = 1 if m >= inner[j] else 0
+            return intercept[j][k] / m + slope[j][k]
+    else:
+        rows = levels.T.tolist()
+        last = levels.shape[0] - 2
+        search = bisect.bisect_right
+
+        def accel(j: int, m: float) -> float:
+            k = search(rows[j], m, 1, last + 1) - 1  # the interval [l_k, l_k+1] holding m (end ones beyond)
+            return intercept[j][k] / m + slope[j][k]
+
+    a = accel(0, m)
+    for j in range(n - 1):
         mass[j] = m
-        a = accel(j, m)
         vdot[j] = a
-        if j + 1 < n:
-            rate = flow[j] / (MIN_MARCH_ACCELERATION if MIN_MARCH_ACCELERATION > a else a)  # max(), NaN kept
-            m_pred = m - rate * dv[j]
-            m_pred = m_floor if m_floor > m_pred else m_pred
-            a2 = accel(j + 1, m_pred)
-            rate2 = flow[j + 1] / (MIN_MARCH_ACCELERATION if MIN_MARCH_ACCELERATION > a2 else a2)
-            m = m - 0.5 * (rate + rate2) * dv[j]
-            m = m_floor if m_floor > m else m
+        rate = flow[j] / (floor_a if floor_a > a else a)  # max(), NaN kept
+        m_pred = m - rate * dv[j]
+        m_pred = m_floor if m_floor > m_pred else m_pred
+        a2 = accel(j + 1, m_pred)
+        rate2 = flow[j + 1] / (floor_a if floor_a > a2 else a2)
+        m = m - 0.5 * (rate + rate2) * dv[j]
+        m = m_floor if m_floor > m else m
+        a = accel(j + 1, m)
+    mass[n - 1] = m
+    vdot[n - 1] = a
     return np.array(mass), np.array(vdot)
 
 
-def _solve_levels(model: OnboardModel, v: np.ndarray, h: np.ndarray, hp: np.ndarray,
-                  levels: np.ndarray, guess: np.ndarray | None = None) -> FlightCondition:
-    """Quasi-steady solve (full thrust) at every (mass level, grid point), all in one solve."""
-    shape = levels.shape
-    return quasi_steady(model, np.broadcast_to(v, shape), np.broadcast_to(h, shape), np.broadcast_to(hp, shape),
-                        levels, model.thrust, guess=guess)
+@dataclass(frozen=True)
+class _Grid:
+    """The velocity grid of the profiles of one re-plan (their knots do not change) and the index that
+    repeats it for several mass levels (level-major, as ``levels.ravel()``)."""
+
+    v: np.ndarray
+    thrust: np.ndarray  # full thrust at every grid point
+
+    def rows(self, k: int) -> np.ndarray:
+        return np.tile(np.arange(self.v.size), k)
+
+
+def _grid(profile: Profile, model: OnboardModel, n: int, replan: "Replan | None") -> _Grid:
+    knots = (profile.v_start,) + tuple(seg.vf for seg in profile.segments)
+    if replan is not None and knots in replan.grids:
+        return replan.grids[knots]
+    v = velocity_grid(profile, n)
+    grid = _Grid(v, np.full(v.shape, model.thrust))
+    if replan is not None:
+        replan.grids[knots] = grid
+    return grid
+
+
+def _rows(air: _Air, idx: np.ndarray) -> _Air:
+    return _Air(air.half_rho[idx], air.sound[idx], air.g[idx], air.g_n[idx], air.r[idx])
 
 
 def _vdot_between_levels(levels: np.ndarray, m_vdot: np.ndarray, masses: np.ndarray) -> np.ndarray:
@@ -171,6 +203,7 @@ class Replan:
     evaluations: dict = field(default_factory=dict)
     coarse: tuple | None = None  # (grid, levels, Vdot) of the last five-level solve
     dynamic: tuple | None = None  # (grid, Vdot) of the last solve with V gamma_dot
+    grids: dict = field(default_factory=dict)  # velocity grids by profile knots
 
 
 def _same_grid(saved: tuple | None, v: np.ndarray, levels: np.ndarray | None = None) -> bool:
@@ -199,34 +232,42 @@ def evaluate(profile: Profile, model: OnboardModel, m_start: float, targets: Tar
 def _evaluate(profile: Profile, model: OnboardModel, m_start: float, targets: Targets,
               replan: Replan | None) -> Evaluation:
     q_max = targets.q_max
-    v = velocity_grid(profile, targets.grid_points)
+    grid = _grid(profile, model, targets.grid_points, replan)
+    v, n = grid.v, grid.v.size
     h = profile.h(v)
     hp = profile.dh(v)
+    air = _air(model, v, h)  # the altitude terms, shared by every solve of this evaluation
     m_lo = MASS_FLOOR_FRACTION * model.m0
     coarse = np.broadcast_to(np.geomspace(m_lo, max(m_start, 1.01 * m_lo), COARSE_MASS_LEVELS)[:, None],
-                             (COARSE_MASS_LEVELS, v.size))
+                             (COARSE_MASS_LEVELS, n))
     warm = replan is not None and _same_grid(replan.coarse, v, coarse)
-    fc = _solve_levels(model, v, h, hp, coarse, guess=replan.coarse[2] if warm else None)
+    idx = grid.rows(COARSE_MASS_LEVELS)
+    vdot = solve_flat(model, _rows(air, idx), v[idx], hp[idx], coarse.ravel(), grid.thrust[idx],
+                      guess=replan.coarse[2] if warm else None)
     if replan is not None:
-        replan.coarse = (v, coarse, fc.vdot)
-    thrust = np.full(v.shape, model.thrust)
-    levels, solved = coarse, coarse * fc.vdot  # m*Vdot, the Newton start of the next solve
+        replan.coarse = (v, coarse, vdot)
+    thrust = grid.thrust
+    levels, solved = coarse, coarse * vdot.reshape(coarse.shape)  # m*Vdot, the Newton start of the next solve
     mass, _ = _march_mass(v, levels, solved, thrust, model, m_start, m_lo)
     on_ab = np.zeros(v.shape, dtype=bool)
     v_a = v_b = g_c = math.nan
+    idx = grid.rows(len(MASS_BRACKET))
+    air_fine, v_fine, hp_fine, t_fine = _rows(air, idx), v[idx], hp[idx], grid.thrust[idx]
     for _ in range(2):  # the second pass re-marches with A-B found at the refined mass
         fine = np.maximum(mass[None, :] * np.array(MASS_BRACKET)[:, None], m_lo * np.array([1.0, 1.01, 1.02])[:, None])
-        fc = _solve_levels(model, v, h, hp, fine, guess=_vdot_between_levels(levels, solved, fine))
-        levels, solved = fine, fine * fc.vdot
+        vdot = solve_flat(model, air_fine, v_fine, hp_fine, fine.ravel(), t_fine,
+                          guess=_vdot_between_levels(levels, solved, fine).ravel())
+        levels, solved = fine, fine * vdot.reshape(fine.shape)
+        fc = flight_condition(model, v, h, hp, fine[1], grid.thrust, vdot[n:2 * n], air=air)  # the middle level
         m_vdot = solved.copy()
-        thrust = np.full(v.shape, model.thrust)
-        exact_q = fc.q[1]
+        thrust = grid.thrust.copy()
+        exact_q = fc.q
         on_ab = np.zeros(v.shape, dtype=bool)
         over = exact_q > q_max
         if over.any():
             ia = int(np.argmax(over))
             ib = len(over) - 1 - int(np.argmax(over[::-1]))
-            g_c = float(fc.gamma_i[1, ia])
+            g_c = float(fc.gamma_i[ia])
             seg = slice(ia, ib + 1)
             _, hp_q, vdot_q, _, _, t_q = q_boundary_flight(model, np.broadcast_to(v[seg], (3, ib + 1 - ia)),
                                                            fine[:, seg], g_c, q_max)
@@ -236,7 +277,7 @@ def _evaluate(profile: Profile, model: OnboardModel, m_start: float, targets: Ta
             on_ab[seg] = ok
             v_a, v_b = float(v[ia]), float(v[ib])
         mass, vdot = _march_mass(v, fine, m_vdot, thrust, model, m_start, m_lo)
-    feasible_pt = fc.feasible[1]
+    feasible_pt = fc.feasible
     q = np.where(on_ab, q_max, exact_q)
     feasible = bool(np.all(feasible_pt | on_ab) and mass[-1] > m_lo)
     J = float(mass[-1] / model.m0)
@@ -245,7 +286,9 @@ def _evaluate(profile: Profile, model: OnboardModel, m_start: float, targets: Ta
         # the quasi-steady J ignores V gamma_dot (Appendix B); a profile whose Eq. (17) gimbal
         # demand, with gamma_dot, leaves [theta_min, theta_max] cannot be flown: penalise it
         warm = replan is not None and _same_grid(replan.dynamic, v)
-        dyn = quasi_steady(model, v, h, hp, mass, thrust, hpp=profile.d2h(v), guess=replan.dynamic[1] if warm else vdot)
+        hpp = profile.d2h(v)
+        a_dyn = solve_flat(model, air, v, hp, mass, thrust, hpp, guess=replan.dynamic[1] if warm else vdot)
+        dyn = flight_condition(model, v, h, hp, mass, thrust, a_dyn, hpp, air)
         if replan is not None:
             replan.dynamic = (v, dyn.vdot)
         top, bottom = targets.theta_max - targets.gimbal_margin, targets.theta_min + targets.gimbal_margin
