@@ -356,16 +356,18 @@ def solve_flat(model: OnboardModel, air: _Air, v: np.ndarray, hp: np.ndarray, m:
     # tell (r > 0 below it, r < 0 above); a step leaving it is replaced by the midpoint
     everywhere = newton = _Newton(model, air, v, hp, m, thrust, hpp)
     lo_l, hi_l, below, above = lo, hi, lo.copy(), hi.copy()
+    a_l = a
     for _ in range(12):
-        a_l = a[live]
         r, dr = newton.residual(a_l)
-        going = np.abs(r) > 1e-9 * np.maximum(1.0, np.abs(a_l))
+        going = np.abs(r) > 1e-9 * np.maximum(1.0, a_l)  # a >= lo > 0
         rising = r > 0.0
         at_bound = going & np.where(rising, a_l >= hi_l, a_l <= lo_l)
         if at_bound.any():
             pinned.append(live[at_bound])
             going &= ~at_bound
-        if not going.any():
+        n_going = np.count_nonzero(going)
+        if n_going == 0:
+            a[live] = a_l
             live = live[:0]
             break
         below = np.where(rising, a_l, below)
@@ -373,19 +375,23 @@ def solve_flat(model: OnboardModel, air: _Air, v: np.ndarray, hp: np.ndarray, m:
         steep = dr < -1e-12  # r falls through its root; otherwise Newton points the wrong way
         step = a_l - r / np.where(steep, dr, -1.0)
         inside = steep & (step > below) & (step < above)
-        # outside: bisect; but first try the bound itself while no residual of the other sign was seen
-        fallback = np.where(rising & (above >= hi_l), hi_l,
-                            np.where(~rising & (below <= lo_l), lo_l, 0.5 * (below + above)))
-        a[live] = np.where(going, np.where(inside, step, fallback), a_l)
-        if np.count_nonzero(going) < 0.5 * going.size:
+        if not inside.all():
+            # outside: bisect; but first try the bound itself while no residual of the other sign was seen
+            fallback = np.where(rising & (above >= hi_l), hi_l,
+                                np.where(~rising & (below <= lo_l), lo_l, 0.5 * (below + above)))
+            step = np.where(inside, step, fallback)
+        step = np.where(going, step, a_l)
+        if n_going < going.size:  # drop the points that are done: every pass works on the live ones only
+            a[live] = step
             keep = np.flatnonzero(going)
             live = live[keep]
             newton = newton.subset(keep)
-            lo_l, hi_l, below, above = lo_l[keep], hi_l[keep], below[keep], above[keep]
+            lo_l, hi_l, below, above, step = lo_l[keep], hi_l[keep], below[keep], above[keep], step[keep]
+        a_l = step
     else:  # the last step's result has not been checked yet
-        a_l = a[live]
+        a[live] = a_l
         r, _ = newton.residual(a_l, slope=False)
-        live = live[np.abs(r) > 1e-9 * np.maximum(1.0, np.abs(a_l))]
+        live = live[np.abs(r) > 1e-9 * np.maximum(1.0, a_l)]
     live = np.concatenate([live, *pinned]) if pinned else live
     if live.size:  # not converged: bracketing
         a[live] = _bracketed(everywhere.subset(live), lo[live], hi[live], iterations)

@@ -18,7 +18,7 @@ import numpy as np
 from .flight_model import (OnboardModel, _Air, _air, balance_partials, flight_condition, q_boundary_flight,
                            solve_flat)
 from .scalar_search import minimise_bounded
-from .spline import Profile
+from .spline import Profile, ProfileBasis
 
 _trapezoid = getattr(np, "trapezoid", None) or np.trapz  # numpy < 2 names it trapz (same rule)
 
@@ -32,6 +32,9 @@ MIN_MARCH_ACCELERATION = 1e-3
 MASS_FLOOR_FRACTION = 0.03
 #: geometric mass levels of the first (coarse) solve, from the floor to the start mass
 COARSE_MASS_LEVELS = 5
+#: the coarse levels solved are those the last evaluation's mass path, times these factors, lies between
+#: (its neighbours' paths differ by less; the march adds any level it reads that is not solved)
+COARSE_PATH_MARGIN = (0.85, 1.15)
 #: the refined levels bracket the marched mass by +-6%: close enough that interpolating V_dot between
 #: them costs < 1e-4 in J (tests), wide enough to hold the re-marched mass
 MASS_BRACKET = (0.94, 1.0, 1.06)
@@ -106,8 +109,9 @@ def velocity_grid(profile: Profile, n: int) -> np.ndarray:
 
 
 def _march_mass(v: np.ndarray, levels: np.ndarray, m_vdot: np.ndarray, thrust: np.ndarray,
-                model: OnboardModel, m_start: float, m_floor: float) -> tuple[np.ndarray, np.ndarray]:
-    """Integrate dm/dV = -T/(Isp g0 Vdot(V, m)) along the grid (Heun).
+                model: OnboardModel, m_start: float, m_floor: float) -> tuple[np.ndarray, np.ndarray, list]:
+    """Integrate dm/dV = -T/(Isp g0 Vdot(V, m)) along the grid (Heun): mass and Vdot at the grid
+    points, and the predictor masses (at points 1 to n-1), which the march reads Vdot at too.
 
     ``levels[k, j]`` are trial masses at grid point j (increasing in k) and ``m_vdot[k, j]``
     the solved m*Vdot there, which is nearly linear in m between close levels: Vdot = A/m + B
@@ -123,6 +127,7 @@ def _march_mass(v: np.ndarray, levels: np.ndarray, m_vdot: np.ndarray, thrust: n
     floor_a = MIN_MARCH_ACCELERATION
     mass = [0.0] * n
     vdot = [0.0] * n
+    predicted = [0.0] * (n - 1)
     m = m_start
     if levels.shape[0] == 3:  # one inner level: the interval is a comparison
         inner = levels[1].tolist()
@@ -146,6 +151,7 @@ def _march_mass(v: np.ndarray, levels: np.ndarray, m_vdot: np.ndarray, thrust: n
         rate = flow[j] / (floor_a if floor_a > a else a)  # max(), NaN kept
         m_pred = m - rate * dv[j]
         m_pred = m_floor if m_floor > m_pred else m_pred
+        predicted[j] = m_pred
         a2 = accel(j + 1, m_pred)
         rate2 = flow[j + 1] / (floor_a if floor_a > a2 else a2)
         m = m - 0.5 * (rate + rate2) * dv[j]
@@ -153,7 +159,7 @@ def _march_mass(v: np.ndarray, levels: np.ndarray, m_vdot: np.ndarray, thrust: n
         a = accel(j + 1, m)
     mass[n - 1] = m
     vdot[n - 1] = a
-    return np.array(mass), np.array(vdot)
+    return np.array(mass), np.array(vdot), predicted
 
 
 @dataclass(frozen=True)
@@ -163,17 +169,18 @@ class _Grid:
 
     v: np.ndarray
     thrust: np.ndarray  # full thrust at every grid point
+    basis: ProfileBasis  # h, h', h'' of the profiles on it
 
     def rows(self, k: int) -> np.ndarray:
         return np.tile(np.arange(self.v.size), k)
 
 
 def _grid(profile: Profile, model: OnboardModel, n: int, replan: "Replan | None") -> _Grid:
-    knots = (profile.v_start,) + tuple(seg.vf for seg in profile.segments)
+    knots = profile.knots
     if replan is not None and knots in replan.grids:
         return replan.grids[knots]
     v = velocity_grid(profile, n)
-    grid = _Grid(v, np.full(v.shape, model.thrust))
+    grid = _Grid(v, np.full(v.shape, model.thrust), ProfileBasis(knots, v))
     if replan is not None:
         replan.grids[knots] = grid
     return grid
@@ -186,10 +193,68 @@ def _rows(air: _Air, idx: np.ndarray) -> _Air:
 def _vdot_between_levels(levels: np.ndarray, m_vdot: np.ndarray, masses: np.ndarray) -> np.ndarray:
     """Vdot at ``masses`` (rows, per grid point) from m*Vdot solved at ``levels``: linear in m
     between the two levels around each mass (extended beyond the end levels), a Newton start."""
-    k = np.clip((masses[:, None, :] >= levels[None, 1:-1, :]).sum(axis=1), 0, levels.shape[0] - 2)
-    m_lo, m_hi = np.take_along_axis(levels, k, 0), np.take_along_axis(levels, k + 1, 0)
-    f_lo, f_hi = np.take_along_axis(m_vdot, k, 0), np.take_along_axis(m_vdot, k + 1, 0)
+    if levels.shape[0] == 3:
+        k = (masses >= levels[1]).astype(np.intp)
+    else:
+        k = np.clip((masses[:, None, :] >= levels[None, 1:-1, :]).sum(axis=1), 0, levels.shape[0] - 2)
+    col = np.arange(levels.shape[1])
+    m_lo, m_hi = levels[k, col], levels[k + 1, col]
+    f_lo, f_hi = m_vdot[k, col], m_vdot[k + 1, col]
     return (f_lo + (f_hi - f_lo) * (masses - m_lo) / (m_hi - m_lo)) / masses
+
+
+def _coarse_march(model: OnboardModel, grid: _Grid, hp: np.ndarray, air: _Air, levels: np.ndarray, m_start: float,
+                  m_floor: float, last: tuple | None) -> tuple[np.ndarray, np.ndarray]:
+    """The first mass march, between the five coarse levels: their m*Vdot solved where the march
+    reads it (each point's level interval and the next ones either side), not on every level.
+
+    ``last`` = (Vdot, mass path) of the previous evaluation on the same grid: its path says
+    which intervals this march will read, its Vdot starts the Newton iterations. Each point is
+    solved independently, so this gives the march of a solve on every level (the levels an
+    interval needs are added, and the march repeated, when it reads one not solved).
+    Returns the mass path and m*Vdot on the levels (NaN where not solved)."""
+    n, k_max = hp.size, levels.size - 2
+    rows = np.arange(levels.size)[:, None]
+    if last is None:
+        need = np.ones((levels.size, n), dtype=bool)
+        guess = None
+    else:
+        vdot_last, path = last
+        lo = np.clip(np.searchsorted(levels, COARSE_PATH_MARGIN[0] * path, "right") - 1, 0, k_max)
+        hi = np.clip(np.searchsorted(levels, COARSE_PATH_MARGIN[1] * path, "right") - 1, 0, k_max)
+        need = (rows >= lo) & (rows <= hi + 1)
+        guess = vdot_last
+    solved = np.full((levels.size, n), np.nan)
+    todo = need
+    for attempt in range(4):  # the third attempt solves every level left
+        flat = np.flatnonzero(todo.ravel())
+        j = flat % n
+        m = levels[flat // n]
+        start = None
+        if guess is not None:
+            start = guess.ravel()[flat]
+            start = np.where(np.isnan(start), grid.thrust[j] / m, start)  # not solved last time: cold
+        solved.ravel()[flat] = m * solve_flat(model, _rows(air, j), grid.v[j], hp[j], m, grid.thrust[j], guess=start)
+        mass, _, predicted = _march_mass(grid.v, np.broadcast_to(levels[:, None], solved.shape), solved, grid.thrust,
+                                         model, m_start, m_floor)
+        # the intervals the march read: at each mass, and at each predictor mass (one point on)
+        at = np.concatenate([mass, predicted])
+        col = np.concatenate([np.arange(n), np.arange(1, n)])
+        ok = np.isfinite(at)
+        k = np.clip(np.searchsorted(levels, at[ok], "right") - 1, 0, k_max)
+        col = col[ok]
+        missing = ~(np.isfinite(solved[k, col]) & np.isfinite(solved[k + 1, col]))
+        if not missing.any():
+            return mass, solved
+        # the mass only falls along the march: from the first point that read a level not solved on,
+        # solve every level up to that interval's upper one
+        first = int(col[missing].min())
+        top = int(k[missing & (col == first)].max()) + 1
+        todo = (rows <= top) & (np.arange(n) >= first) if attempt < 2 else np.ones_like(need)
+        todo &= np.isnan(solved)
+        if not todo.any():  # read a level solved as NaN: nothing more to solve
+            return mass, solved
+    raise AssertionError("unreachable: the last attempt solved every level")
 
 
 @dataclass
@@ -201,8 +266,8 @@ class Replan:
     Warm starts change a solution only within the solver's tolerance (1e-9 relative)."""
 
     evaluations: dict = field(default_factory=dict)
-    coarse: tuple | None = None  # (grid, levels, Vdot) of the last five-level solve
-    dynamic: tuple | None = None  # (grid, Vdot) of the last solve with V gamma_dot
+    coarse: tuple | None = None  # (grid, levels, Vdot or NaN, mass path) of the last five-level march
+    dynamic: tuple | None = None  # (grid, Vdot with V gamma_dot less Vdot without) of the last profile
     grids: dict = field(default_factory=dict)  # velocity grids by profile knots
 
 
@@ -234,29 +299,26 @@ def _evaluate(profile: Profile, model: OnboardModel, m_start: float, targets: Ta
     q_max = targets.q_max
     grid = _grid(profile, model, targets.grid_points, replan)
     v, n = grid.v, grid.v.size
-    h = profile.h(v)
-    hp = profile.dh(v)
+    h, hp, hpp = grid.basis.values(profile)
     air = _air(model, v, h)  # the altitude terms, shared by every solve of this evaluation
     m_lo = MASS_FLOOR_FRACTION * model.m0
-    coarse = np.broadcast_to(np.geomspace(m_lo, max(m_start, 1.01 * m_lo), COARSE_MASS_LEVELS)[:, None],
-                             (COARSE_MASS_LEVELS, n))
+    coarse_levels = np.geomspace(m_lo, max(m_start, 1.01 * m_lo), COARSE_MASS_LEVELS)
+    coarse = np.broadcast_to(coarse_levels[:, None], (COARSE_MASS_LEVELS, n))
     warm = replan is not None and _same_grid(replan.coarse, v, coarse)
-    idx = grid.rows(COARSE_MASS_LEVELS)
-    vdot = solve_flat(model, _rows(air, idx), v[idx], hp[idx], coarse.ravel(), grid.thrust[idx],
-                      guess=replan.coarse[2] if warm else None)
+    mass, solved = _coarse_march(model, grid, hp, air, coarse_levels, m_start, m_lo,
+                                 replan.coarse[2:] if warm else None)
     if replan is not None:
-        replan.coarse = (v, coarse, vdot)
-    thrust = grid.thrust
-    levels, solved = coarse, coarse * vdot.reshape(coarse.shape)  # m*Vdot, the Newton start of the next solve
-    mass, _ = _march_mass(v, levels, solved, thrust, model, m_start, m_lo)
+        replan.coarse = (v, coarse, solved / coarse, mass)
+    levels = coarse
     on_ab = np.zeros(v.shape, dtype=bool)
     v_a = v_b = g_c = math.nan
     idx = grid.rows(len(MASS_BRACKET))
     air_fine, v_fine, hp_fine, t_fine = _rows(air, idx), v[idx], hp[idx], grid.thrust[idx]
     for _ in range(2):  # the second pass re-marches with A-B found at the refined mass
         fine = np.maximum(mass[None, :] * np.array(MASS_BRACKET)[:, None], m_lo * np.array([1.0, 1.01, 1.02])[:, None])
-        vdot = solve_flat(model, air_fine, v_fine, hp_fine, fine.ravel(), t_fine,
-                          guess=_vdot_between_levels(levels, solved, fine).ravel())
+        guess = _vdot_between_levels(levels, solved, fine).ravel()
+        guess = np.where(np.isnan(guess), t_fine / fine.ravel(), guess)  # a coarse level not solved: cold
+        vdot = solve_flat(model, air_fine, v_fine, hp_fine, fine.ravel(), t_fine, guess=guess)
         levels, solved = fine, fine * vdot.reshape(fine.shape)
         fc = flight_condition(model, v, h, hp, fine[1], grid.thrust, vdot[n:2 * n], air=air)  # the middle level
         m_vdot = solved.copy()
@@ -276,7 +338,7 @@ def _evaluate(profile: Profile, model: OnboardModel, m_start: float, targets: Ta
             thrust[seg] = np.where(ok, t_q[1], model.thrust)  # the throttled thrust of Eq. (25)
             on_ab[seg] = ok
             v_a, v_b = float(v[ia]), float(v[ib])
-        mass, vdot = _march_mass(v, fine, m_vdot, thrust, model, m_start, m_lo)
+        mass, vdot, _ = _march_mass(v, fine, m_vdot, thrust, model, m_start, m_lo)
     feasible_pt = fc.feasible
     q = np.where(on_ab, q_max, exact_q)
     feasible = bool(np.all(feasible_pt | on_ab) and mass[-1] > m_lo)
@@ -285,12 +347,13 @@ def _evaluate(profile: Profile, model: OnboardModel, m_start: float, targets: Ta
     if targets.gimbal_penalty > 0.0:
         # the quasi-steady J ignores V gamma_dot (Appendix B); a profile whose Eq. (17) gimbal
         # demand, with gamma_dot, leaves [theta_min, theta_max] cannot be flown: penalise it
+        # Newton start: this profile's quasi-steady Vdot plus the V gamma_dot correction the last
+        # profile needed (nearby profiles, the same grid)
         warm = replan is not None and _same_grid(replan.dynamic, v)
-        hpp = profile.d2h(v)
-        a_dyn = solve_flat(model, air, v, hp, mass, thrust, hpp, guess=replan.dynamic[1] if warm else vdot)
+        a_dyn = solve_flat(model, air, v, hp, mass, thrust, hpp, guess=vdot + replan.dynamic[1] if warm else vdot)
         dyn = flight_condition(model, v, h, hp, mass, thrust, a_dyn, hpp, air)
         if replan is not None:
-            replan.dynamic = (v, dyn.vdot)
+            replan.dynamic = (v, a_dyn - vdot)
         top, bottom = targets.theta_max - targets.gimbal_margin, targets.theta_min + targets.gimbal_margin
         excess = np.maximum(dyn.theta_t - top, 0.0) + np.maximum(bottom - dyn.theta_t, 0.0)
         excess = np.where(on_ab, 0.0, np.where(dyn.feasible, excess, 1.0))

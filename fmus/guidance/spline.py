@@ -96,6 +96,38 @@ class Segment:
         return b[0], w * b[1], b1[0] / w, b1[1]
 
 
+class ProfileBasis:
+    """h, h', h'' of any profile with given knots at fixed velocities ``v``: the Hermite basis of
+    each segment evaluated once, so that a profile's values are one matrix product per segment
+    (what a re-plan's many profiles on one velocity grid share)."""
+
+    def __init__(self, knots: tuple[float, ...], v: np.ndarray) -> None:
+        v = np.asarray(v, dtype=float)
+        self.knots = knots
+        self._mats = []
+        for k, (v0, vf) in enumerate(zip(knots[:-1], knots[1:])):
+            w = vf - v0
+            s = (v - v0) / w
+            b, b1, b2 = _basis(s), _basis_d1(s), _basis_d2(s)
+            # the point on a knot belongs to the segment on its left (as Profile._pick)
+            inside = (v <= vf) if k == 0 else (v > v0) if k == len(knots) - 2 else (v > v0) & (v <= vf)
+            if len(knots) == 2:
+                inside = np.ones(v.shape, dtype=bool)
+            # rows: h, h', h''; columns: the coefficients h_0, h_0', h_f, h_f' of the segment
+            mat = np.stack([np.stack([b[0], w * b[1], b[2], w * b[3]], axis=-1),
+                            np.stack([b1[0] / w, b1[1], b1[2] / w, b1[3]], axis=-1),
+                            np.stack([b2[0] / w**2, b2[1] / w, b2[2] / w**2, b2[3] / w], axis=-1)])
+            self._mats.append(np.where(inside[None, :, None], mat, 0.0))
+
+    def values(self, profile: "Profile") -> np.ndarray:
+        """h, h', h'' of ``profile`` (whose knots are ``knots``) at ``v``, rows of a (3, n) array."""
+        out = None
+        for mat, seg in zip(self._mats, profile.segments):
+            part = mat @ np.array([seg.h0, seg.hp0, seg.hf, seg.hpf])
+            out = part if out is None else out + part
+        return out
+
+
 @dataclass(frozen=True)
 class Profile:
     """A piecewise ascent profile: one or two :class:`Segment` s sharing their knots."""
@@ -111,6 +143,10 @@ class Profile:
     @classmethod
     def single(cls, v0: float, h0: float, hp0: float, vf: float, hf: float, hpf: float) -> "Profile":
         return cls((Segment(v0, h0, hp0, vf, hf, hpf),))
+
+    @property
+    def knots(self) -> tuple[float, ...]:
+        return (self.segments[0].v0,) + tuple(seg.vf for seg in self.segments)
 
     @property
     def v_start(self) -> float:
