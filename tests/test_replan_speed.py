@@ -119,3 +119,49 @@ def test_pinned_vehicle_is_the_one_of_the_fixture() -> None:
     assert VEHICLE.m0 == pytest.approx(20_000.0 * 14.59390293720636)
     assert VEHICLE.wing_area == pytest.approx(2_000.0 * 0.3048**2)
     assert PAD.mass == VEHICLE.m0
+
+
+def test_profile_basis_equals_the_profile() -> None:
+    """h, h', h'' from the grid's Hermite basis (one matrix product per segment) equal Profile's."""
+    targets = bench_guidance.settings_0ffa4e1().targets()
+    for prof in (payload.build_profile((MODEL.v_surface, 0.0, 0.0), targets, 56_388.0, 30.0),
+                 payload.build_profile((2_000.0, 20_000.0, 40.0), targets, 40_000.0, 0.0),
+                 payload.Profile.single(2_400.0, 61_000.0, 16.0, targets.vf, targets.hf, targets.hpf)):
+        v = payload.velocity_grid(prof, 101)
+        h, hp, hpp = payload.ProfileBasis(prof.knots, v).values(prof)
+        np.testing.assert_allclose(h, prof.h(v), rtol=1e-13, atol=1e-9)
+        np.testing.assert_allclose(hp, prof.dh(v), rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(hpp, prof.d2h(v), rtol=1e-11, atol=1e-15)
+
+
+def test_batched_evaluations_equal_single_ones() -> None:
+    """Profiles evaluated together in one batch of solves (the SIGNUM candidate with its penalty
+    differences) get the J and penalty each gets alone, and the same q boundary points."""
+    targets = bench_guidance.settings_0ffa4e1().targets()
+    start = (MODEL.v_surface, 0.0, 0.0)
+    profiles = [payload.build_profile(start, targets, h1, h1p)
+                for h1, h1p in ((50_000.0, 20.0), (56_388.0, 30.0), (60_000.0, 25.0), (48_768.0, 5.0))]
+    batch = payload.evaluate_many(profiles, MODEL, MODEL.m0, targets, payload.Replan())
+    for prof, ev in zip(profiles, batch):
+        alone = payload.evaluate(prof, MODEL, MODEL.m0, targets)
+        assert ev.J == pytest.approx(alone.J, rel=1e-9)
+        assert ev.penalty == pytest.approx(alone.penalty, rel=1e-7, abs=1e-12)
+        assert (ev.v_a, ev.v_b, ev.feasible) == (alone.v_a, alone.v_b, alone.feasible)
+        np.testing.assert_allclose(ev.mass, alone.mass, rtol=1e-9)
+
+
+def test_coarse_march_on_the_levels_it_reads_equals_all_levels() -> None:
+    """The coarse march solving only the levels its path reads (predicted from another profile's
+    path, completed where the march reads more) gives the march of a solve on all five levels."""
+    targets = bench_guidance.settings_0ffa4e1().targets()
+    start = (MODEL.v_surface, 0.0, 0.0)
+    replan = payload.Replan()
+    payload.evaluate(payload.build_profile(start, targets, 30_000.0, 50.0), MODEL, MODEL.m0, targets, replan)
+    assert np.isnan(replan.coarse[2]).sum() == 0  # the first one solves every level
+    for h1, h1p, unsolved in ((30_030.0, 50.1, 0.3), (60_000.0, 10.0, 0.0)):  # near the last path; far from it
+        prof = payload.build_profile(start, targets, h1, h1p)
+        warm = payload.evaluate(prof, MODEL, MODEL.m0, targets, replan)
+        assert np.isnan(replan.coarse[2]).sum() > unsolved * replan.coarse[2].size  # levels not solved
+        cold = payload.evaluate(prof, MODEL, MODEL.m0, targets)
+        assert warm.J == pytest.approx(cold.J, rel=1e-9)
+        np.testing.assert_allclose(warm.mass, cold.mass, rtol=1e-9)

@@ -120,8 +120,8 @@ def _march_mass(v: np.ndarray, levels: np.ndarray, m_vdot: np.ndarray, thrust: n
     """
     n = v.size
     slope = (m_vdot[1:] - m_vdot[:-1]) / (levels[1:] - levels[:-1])  # B per interval and grid point
-    intercept = (m_vdot[:-1] - slope * levels[:-1]).T.tolist()  # A
-    slope = slope.T.tolist()
+    intercept = (m_vdot[:-1] - slope * levels[:-1]).tolist()  # A
+    slope = slope.tolist()
     flow = (thrust / (model.isp * model.g0)).tolist()
     dv = np.diff(v).tolist()
     floor_a = MIN_MARCH_ACCELERATION
@@ -129,34 +129,46 @@ def _march_mass(v: np.ndarray, levels: np.ndarray, m_vdot: np.ndarray, thrust: n
     vdot = [0.0] * n
     predicted = [0.0] * (n - 1)
     m = m_start
-    if levels.shape[0] == 3:  # one inner level: the interval is a comparison
+    if levels.shape[0] == 3:  # one inner level: the interval is a comparison (inlined: the hot loop)
         inner = levels[1].tolist()
-
-        def accel(j: int, m: float) -> float:
-            k = 1 if m >= inner[j] else 0
-            return intercept[j][k] / m + slope[j][k]
+        a_lo, a_hi = intercept
+        b_lo, b_hi = slope
+        a = a_hi[0] / m + b_hi[0] if m >= inner[0] else a_lo[0] / m + b_lo[0]
+        for j in range(n - 1):
+            mass[j] = m
+            vdot[j] = a
+            rate = flow[j] / (floor_a if floor_a > a else a)  # max(), NaN kept
+            m_pred = m - rate * dv[j]
+            m_pred = m_floor if m_floor > m_pred else m_pred
+            predicted[j] = m_pred
+            i = j + 1
+            a2 = a_hi[i] / m_pred + b_hi[i] if m_pred >= inner[i] else a_lo[i] / m_pred + b_lo[i]
+            rate2 = flow[i] / (floor_a if floor_a > a2 else a2)
+            m = m - 0.5 * (rate + rate2) * dv[j]
+            m = m_floor if m_floor > m else m
+            a = a_hi[i] / m + b_hi[i] if m >= inner[i] else a_lo[i] / m + b_lo[i]
     else:
         rows = levels.T.tolist()
-        last = levels.shape[0] - 2
+        last = levels.shape[0] - 1
         search = bisect.bisect_right
 
         def accel(j: int, m: float) -> float:
-            k = search(rows[j], m, 1, last + 1) - 1  # the interval [l_k, l_k+1] holding m (end ones beyond)
-            return intercept[j][k] / m + slope[j][k]
+            k = search(rows[j], m, 1, last) - 1  # the interval [l_k, l_k+1] holding m (end ones beyond)
+            return intercept[k][j] / m + slope[k][j]
 
-    a = accel(0, m)
-    for j in range(n - 1):
-        mass[j] = m
-        vdot[j] = a
-        rate = flow[j] / (floor_a if floor_a > a else a)  # max(), NaN kept
-        m_pred = m - rate * dv[j]
-        m_pred = m_floor if m_floor > m_pred else m_pred
-        predicted[j] = m_pred
-        a2 = accel(j + 1, m_pred)
-        rate2 = flow[j + 1] / (floor_a if floor_a > a2 else a2)
-        m = m - 0.5 * (rate + rate2) * dv[j]
-        m = m_floor if m_floor > m else m
-        a = accel(j + 1, m)
+        a = accel(0, m)
+        for j in range(n - 1):
+            mass[j] = m
+            vdot[j] = a
+            rate = flow[j] / (floor_a if floor_a > a else a)  # max(), NaN kept
+            m_pred = m - rate * dv[j]
+            m_pred = m_floor if m_floor > m_pred else m_pred
+            predicted[j] = m_pred
+            a2 = accel(j + 1, m_pred)
+            rate2 = flow[j + 1] / (floor_a if floor_a > a2 else a2)
+            m = m - 0.5 * (rate + rate2) * dv[j]
+            m = m_floor if m_floor > m else m
+            a = accel(j + 1, m)
     mass[n - 1] = m
     vdot[n - 1] = a
     return np.array(mass), np.array(vdot), predicted
@@ -204,56 +216,65 @@ def _vdot_between_levels(levels: np.ndarray, m_vdot: np.ndarray, masses: np.ndar
 
 
 def _coarse_march(model: OnboardModel, grid: _Grid, hp: np.ndarray, air: _Air, levels: np.ndarray, m_start: float,
-                  m_floor: float, last: tuple | None) -> tuple[np.ndarray, np.ndarray]:
-    """The first mass march, between the five coarse levels: their m*Vdot solved where the march
-    reads it (each point's level interval and the next ones either side), not on every level.
+                  m_floor: float, last: tuple | None) -> tuple[list[np.ndarray], np.ndarray]:
+    """The first mass march of each profile (rows of ``hp``; ``air`` for their points, profile-major),
+    between the five coarse levels: their m*Vdot solved where the march reads it (each point's
+    level interval and the next ones either side), not on every level.
 
     ``last`` = (Vdot, mass path) of the previous evaluation on the same grid: its path says
     which intervals this march will read, its Vdot starts the Newton iterations. Each point is
     solved independently, so this gives the march of a solve on every level (the levels an
     interval needs are added, and the march repeated, when it reads one not solved).
-    Returns the mass path and m*Vdot on the levels (NaN where not solved)."""
-    n, k_max = hp.size, levels.size - 2
+    Returns the mass paths and m*Vdot on the levels, (profile, level, point) (NaN where not solved)."""
+    n_prof, n = hp.shape
+    k_max = levels.size - 2
     rows = np.arange(levels.size)[:, None]
     if last is None:
-        need = np.ones((levels.size, n), dtype=bool)
+        need = np.ones((n_prof, levels.size, n), dtype=bool)
         guess = None
     else:
         vdot_last, path = last
         lo = np.clip(np.searchsorted(levels, COARSE_PATH_MARGIN[0] * path, "right") - 1, 0, k_max)
         hi = np.clip(np.searchsorted(levels, COARSE_PATH_MARGIN[1] * path, "right") - 1, 0, k_max)
-        need = (rows >= lo) & (rows <= hi + 1)
-        guess = vdot_last
-    solved = np.full((levels.size, n), np.nan)
+        need = np.broadcast_to((rows >= lo) & (rows <= hi + 1), (n_prof, levels.size, n))
+        guess = np.broadcast_to(vdot_last, need.shape).ravel()
+    solved = np.full((n_prof, levels.size, n), np.nan)
+    masses: list[np.ndarray] = [np.empty(0)] * n_prof
     todo = need
+    pending = list(range(n_prof))  # profiles whose march is not final yet
     for attempt in range(4):  # the third attempt solves every level left
         flat = np.flatnonzero(todo.ravel())
         j = flat % n
-        m = levels[flat // n]
+        point = (flat // (levels.size * n)) * n + j  # the profile's grid point, profile-major
+        m = levels[(flat // n) % levels.size]
         start = None
         if guess is not None:
-            start = guess.ravel()[flat]
+            start = guess[flat]
             start = np.where(np.isnan(start), grid.thrust[j] / m, start)  # not solved last time: cold
-        solved.ravel()[flat] = m * solve_flat(model, _rows(air, j), grid.v[j], hp[j], m, grid.thrust[j], guess=start)
-        mass, _, predicted = _march_mass(grid.v, np.broadcast_to(levels[:, None], solved.shape), solved, grid.thrust,
-                                         model, m_start, m_floor)
-        # the intervals the march read: at each mass, and at each predictor mass (one point on)
-        at = np.concatenate([mass, predicted])
-        col = np.concatenate([np.arange(n), np.arange(1, n)])
-        ok = np.isfinite(at)
-        k = np.clip(np.searchsorted(levels, at[ok], "right") - 1, 0, k_max)
-        col = col[ok]
-        missing = ~(np.isfinite(solved[k, col]) & np.isfinite(solved[k + 1, col]))
-        if not missing.any():
-            return mass, solved
-        # the mass only falls along the march: from the first point that read a level not solved on,
-        # solve every level up to that interval's upper one
-        first = int(col[missing].min())
-        top = int(k[missing & (col == first)].max()) + 1
-        todo = (rows <= top) & (np.arange(n) >= first) if attempt < 2 else np.ones_like(need)
-        todo &= np.isnan(solved)
-        if not todo.any():  # read a level solved as NaN: nothing more to solve
-            return mass, solved
+        solved.ravel()[flat] = m * solve_flat(model, _rows(air, point), grid.v[j], hp.ravel()[point], m,
+                                              grid.thrust[j], guess=start)
+        todo = np.zeros(solved.shape, dtype=bool)
+        for p in pending:
+            mass, _, predicted = _march_mass(grid.v, np.broadcast_to(levels[:, None], (levels.size, n)), solved[p],
+                                             grid.thrust, model, m_start, m_floor)
+            masses[p] = mass
+            # the intervals the march read: at each mass, and at each predictor mass (one point on)
+            at = np.concatenate([mass, predicted])
+            col = np.concatenate([np.arange(n), np.arange(1, n)])
+            ok = np.isfinite(at)
+            k = np.clip(np.searchsorted(levels, at[ok], "right") - 1, 0, k_max)
+            col = col[ok]
+            missing = ~(np.isfinite(solved[p, k, col]) & np.isfinite(solved[p, k + 1, col]))
+            if missing.any():
+                # the mass only falls along the march: from the first point that read a level not
+                # solved on, solve every level up to that interval's upper one
+                first = int(col[missing].min())
+                top = int(k[missing & (col == first)].max()) + 1
+                todo[p] = ((rows <= top) & (np.arange(n) >= first)) if attempt < 2 else True
+        todo &= np.isnan(solved)  # (a level solved as NaN has nothing more to solve)
+        pending = [p for p in pending if todo[p].any()]
+        if not pending:
+            return masses, solved
     raise AssertionError("unreachable: the last attempt solved every level")
 
 
@@ -294,74 +315,114 @@ def evaluate(profile: Profile, model: OnboardModel, m_start: float, targets: Tar
     return _evaluate(profile, model, m_start, targets, None)
 
 
+def evaluate_many(profiles: list[Profile], model: OnboardModel, m_start: float, targets: Targets,
+                  replan: Replan) -> list[Evaluation]:
+    """:func:`evaluate` of each of ``profiles`` (the same knots), those not yet in ``replan`` in one
+    batch of solves."""
+    keys = [(p, m_start, targets) for p in profiles]
+    todo = list(dict.fromkeys(k for k in keys if k not in replan.evaluations))
+    if todo:
+        for key, ev in zip(todo, _evaluate_many([k[0] for k in todo], model, m_start, targets, replan)):
+            replan.evaluations[key] = ev
+    return [replan.evaluations[k] for k in keys]
+
+
 def _evaluate(profile: Profile, model: OnboardModel, m_start: float, targets: Targets,
               replan: Replan | None) -> Evaluation:
+    return _evaluate_many([profile], model, m_start, targets, replan)[0]
+
+
+def _evaluate_many(profiles: list[Profile], model: OnboardModel, m_start: float, targets: Targets,
+                   replan: Replan | None) -> list[Evaluation]:
+    """:func:`evaluate` of several profiles with the same knots, their solves done together
+    (each point is solved independently: the same values as one at a time)."""
     q_max = targets.q_max
-    grid = _grid(profile, model, targets.grid_points, replan)
-    v, n = grid.v, grid.v.size
-    h, hp, hpp = grid.basis.values(profile)
-    air = _air(model, v, h)  # the altitude terms, shared by every solve of this evaluation
+    grid = _grid(profiles[0], model, targets.grid_points, replan)
+    v, n, n_prof = grid.v, grid.v.size, len(profiles)
+    values = np.stack([grid.basis.values(p) for p in profiles], axis=1)  # (h, h', h''), profile, point
+    h, hp, hpp = values
+    air = _air(model, np.tile(v, n_prof), h.ravel())  # the altitude terms, shared by every solve
     m_lo = MASS_FLOOR_FRACTION * model.m0
     coarse_levels = np.geomspace(m_lo, max(m_start, 1.01 * m_lo), COARSE_MASS_LEVELS)
     coarse = np.broadcast_to(coarse_levels[:, None], (COARSE_MASS_LEVELS, n))
     warm = replan is not None and _same_grid(replan.coarse, v, coarse)
-    mass, solved = _coarse_march(model, grid, hp, air, coarse_levels, m_start, m_lo,
-                                 replan.coarse[2:] if warm else None)
+    masses, solved_all = _coarse_march(model, grid, hp, air, coarse_levels, m_start, m_lo,
+                                       replan.coarse[2:] if warm else None)
     if replan is not None:
-        replan.coarse = (v, coarse, solved / coarse, mass)
-    levels = coarse
-    on_ab = np.zeros(v.shape, dtype=bool)
-    v_a = v_b = g_c = math.nan
-    idx = grid.rows(len(MASS_BRACKET))
-    air_fine, v_fine, hp_fine, t_fine = _rows(air, idx), v[idx], hp[idx], grid.thrust[idx]
+        replan.coarse = (v, coarse, solved_all[0] / coarse, masses[0])
+    mass = np.stack(masses)
+    levels = np.broadcast_to(coarse, solved_all.shape)
+    solved = solved_all
+    n_lev = len(MASS_BRACKET)
+    point = (np.arange(n_prof)[:, None, None] * n + np.arange(n)[None, None, :]
+             + np.zeros((1, n_lev, 1), dtype=np.intp)).ravel()  # (profile, level, point) -> profile's point
+    j_fine = point % n
+    air_fine, v_fine, hp_fine, t_fine = _rows(air, point), v[j_fine], hp.ravel()[point], grid.thrust[j_fine]
+    middle = (np.arange(n_prof)[:, None] * n_lev * n + n + np.arange(n)[None, :]).ravel()  # the middle level's entries
+    v_all, t_all = np.tile(v, n_prof), np.tile(grid.thrust, n_prof)
+    bracket = np.array(MASS_BRACKET)[None, :, None]
+    floor = m_lo * np.array([1.0, 1.01, 1.02])[None, :, None]
+    on_ab = np.zeros((n_prof, n), dtype=bool)
+    ab = [(math.nan, math.nan, math.nan)] * n_prof  # (V_A, V_B, gamma_c) per profile
     for _ in range(2):  # the second pass re-marches with A-B found at the refined mass
-        fine = np.maximum(mass[None, :] * np.array(MASS_BRACKET)[:, None], m_lo * np.array([1.0, 1.01, 1.02])[:, None])
-        guess = _vdot_between_levels(levels, solved, fine).ravel()
+        fine = np.maximum(mass[:, None, :] * bracket, floor)
+        guess = np.concatenate([_vdot_between_levels(levels[p], solved[p], fine[p]).ravel() for p in range(n_prof)])
         guess = np.where(np.isnan(guess), t_fine / fine.ravel(), guess)  # a coarse level not solved: cold
         vdot = solve_flat(model, air_fine, v_fine, hp_fine, fine.ravel(), t_fine, guess=guess)
         levels, solved = fine, fine * vdot.reshape(fine.shape)
-        fc = flight_condition(model, v, h, hp, fine[1], grid.thrust, vdot[n:2 * n], air=air)  # the middle level
+        fc = flight_condition(model, v_all, h.ravel(), hp.ravel(), fine[:, 1].ravel(), t_all, vdot[middle], air=air)
+        exact_q, gamma_i = fc.q.reshape(n_prof, n), fc.gamma_i.reshape(n_prof, n)
         m_vdot = solved.copy()
-        thrust = grid.thrust.copy()
-        exact_q = fc.q
-        on_ab = np.zeros(v.shape, dtype=bool)
-        over = exact_q > q_max
-        if over.any():
-            ia = int(np.argmax(over))
-            ib = len(over) - 1 - int(np.argmax(over[::-1]))
-            g_c = float(fc.gamma_i[ia])
-            seg = slice(ia, ib + 1)
-            _, hp_q, vdot_q, _, _, t_q = q_boundary_flight(model, np.broadcast_to(v[seg], (3, ib + 1 - ia)),
-                                                           fine[:, seg], g_c, q_max)
-            ok = np.all((hp_q > 0) & (vdot_q > 0) & (t_q <= model.thrust), axis=0)
-            m_vdot[:, seg] = np.where(ok, fine[:, seg] * vdot_q, m_vdot[:, seg])
-            thrust[seg] = np.where(ok, t_q[1], model.thrust)  # the throttled thrust of Eq. (25)
-            on_ab[seg] = ok
-            v_a, v_b = float(v[ia]), float(v[ib])
-        mass, vdot, _ = _march_mass(v, fine, m_vdot, thrust, model, m_start, m_lo)
-    feasible_pt = fc.feasible
+        thrust = np.tile(grid.thrust, (n_prof, 1))
+        on_ab = np.zeros((n_prof, n), dtype=bool)
+        next_mass, vdots = [], []
+        for p in range(n_prof):
+            over = exact_q[p] > q_max
+            ab[p] = (math.nan, math.nan, math.nan)
+            if over.any():
+                ia = int(np.argmax(over))
+                ib = n - 1 - int(np.argmax(over[::-1]))
+                g_c = float(gamma_i[p, ia])
+                seg = slice(ia, ib + 1)
+                _, hp_q, vdot_q, _, _, t_q = q_boundary_flight(model, np.broadcast_to(v[seg], (3, ib + 1 - ia)),
+                                                               fine[p, :, seg], g_c, q_max)
+                ok = np.all((hp_q > 0) & (vdot_q > 0) & (t_q <= model.thrust), axis=0)
+                m_vdot[p, :, seg] = np.where(ok, fine[p, :, seg] * vdot_q, m_vdot[p, :, seg])
+                thrust[p, seg] = np.where(ok, t_q[1], model.thrust)  # the throttled thrust of Eq. (25)
+                on_ab[p, seg] = ok
+                ab[p] = (float(v[ia]), float(v[ib]), g_c)
+            m_p, vdot_p, _ = _march_mass(v, fine[p], m_vdot[p], thrust[p], model, m_start, m_lo)
+            next_mass.append(m_p)
+            vdots.append(vdot_p)
+        mass, vdot = np.stack(next_mass), np.stack(vdots)
+    feasible_pt = fc.feasible.reshape(n_prof, n)
     q = np.where(on_ab, q_max, exact_q)
-    feasible = bool(np.all(feasible_pt | on_ab) and mass[-1] > m_lo)
-    J = float(mass[-1] / model.m0)
-    penalty = 0.0
+    penalty = np.zeros(n_prof)
     if targets.gimbal_penalty > 0.0:
         # the quasi-steady J ignores V gamma_dot (Appendix B); a profile whose Eq. (17) gimbal
         # demand, with gamma_dot, leaves [theta_min, theta_max] cannot be flown: penalise it
         # Newton start: this profile's quasi-steady Vdot plus the V gamma_dot correction the last
         # profile needed (nearby profiles, the same grid)
         warm = replan is not None and _same_grid(replan.dynamic, v)
-        a_dyn = solve_flat(model, air, v, hp, mass, thrust, hpp, guess=vdot + replan.dynamic[1] if warm else vdot)
-        dyn = flight_condition(model, v, h, hp, mass, thrust, a_dyn, hpp, air)
+        start = vdot + replan.dynamic[1] if warm else vdot
+        a_dyn = solve_flat(model, air, v_all, hp.ravel(), mass.ravel(), thrust.ravel(), hpp.ravel(), guess=start.ravel())
+        dyn = flight_condition(model, v_all, h.ravel(), hp.ravel(), mass.ravel(), thrust.ravel(), a_dyn, hpp.ravel(), air)
         if replan is not None:
-            replan.dynamic = (v, a_dyn - vdot)
+            replan.dynamic = (v, a_dyn[:n] - vdot[0])
         top, bottom = targets.theta_max - targets.gimbal_margin, targets.theta_min + targets.gimbal_margin
-        excess = np.maximum(dyn.theta_t - top, 0.0) + np.maximum(bottom - dyn.theta_t, 0.0)
-        excess = np.where(on_ab, 0.0, np.where(dyn.feasible, excess, 1.0))
-        penalty = targets.gimbal_penalty * float(_trapezoid(excess, v) / (v[-1] - v[0]))
+        theta, dyn_ok = dyn.theta_t.reshape(n_prof, n), dyn.feasible.reshape(n_prof, n)
+        excess = np.maximum(theta - top, 0.0) + np.maximum(bottom - theta, 0.0)
+        excess = np.where(on_ab, 0.0, np.where(dyn_ok, excess, 1.0))
+        penalty = targets.gimbal_penalty * (_trapezoid(excess, v, axis=1) / (v[-1] - v[0]))
     # points with no quasi-steady solution at all (e.g. a profile that would need gamma_i > 90
     # deg): a graded cost, so that an optimiser started there finds its way out
-    penalty += float(np.count_nonzero(~(feasible_pt | on_ab))) / v.size
-    return Evaluation(J, penalty, feasible, v, h, vdot, mass, thrust, q, on_ab, v_a, v_b, g_c)
+    penalty = penalty + np.count_nonzero(~(feasible_pt | on_ab), axis=1) / n
+    out = []
+    for p in range(n_prof):
+        feasible = bool(np.all(feasible_pt[p] | on_ab[p]) and mass[p, -1] > m_lo)
+        out.append(Evaluation(float(mass[p, -1] / model.m0), float(penalty[p]), feasible, v, h[p], vdot[p], mass[p],
+                              thrust[p], q[p], on_ab[p], *ab[p]))
+    return out
 
 
 def sensitivities(profile: Profile, model: OnboardModel, ev: Evaluation) -> tuple[float, float]:
@@ -427,20 +488,25 @@ def _penalty_gradient(start, m_start, model, targets, h1, h1p, base: Evaluation,
     if targets.gimbal_penalty <= 0.0:
         return 0.0, 0.0
     d1, d2 = PENALTY_DIFFERENCE_FRACTION * targets.step_h1, PENALTY_DIFFERENCE_FRACTION * targets.step_h1p
-    e1 = evaluate(build_profile(start, targets, h1 + d1, h1p), model, m_start, targets, replan)
-    e2 = evaluate(build_profile(start, targets, h1, h1p + d2), model, m_start, targets, replan)
+    e1, e2 = evaluate_many(_difference_profiles(start, targets, h1, h1p), model, m_start, targets,
+                           replan if replan is not None else Replan())
     return (e1.penalty - base.penalty) / d1, (e2.penalty - base.penalty) / d2
+
+
+def _difference_profiles(start: Start, targets: Targets, h1: float, h1p: float) -> list[Profile]:
+    """The profiles of the penalty's forward differences at (h_1, h_1')."""
+    d1, d2 = PENALTY_DIFFERENCE_FRACTION * targets.step_h1, PENALTY_DIFFERENCE_FRACTION * targets.step_h1p
+    return [build_profile(start, targets, h1 + d1, h1p), build_profile(start, targets, h1, h1p + d2)]
 
 
 def best_start(start: Start, m_start: float, model: OnboardModel, targets: Targets,
                candidates: list[tuple[float, float]], replan: Replan | None = None) -> tuple[float, float]:
     """The candidate (h_1, h_1') with the highest cost: warm starts can be infeasible."""
-    scored = []
-    for h1, h1p in candidates:
-        h1, h1p = _clip(start, targets, h1, h1p)
-        ev = evaluate(build_profile(start, targets, h1, h1p), model, m_start, targets, replan)
-        scored.append((ev.cost, h1, h1p))
-    _, h1, h1p = max(scored)
+    points = [_clip(start, targets, h1, h1p) for h1, h1p in candidates]
+    profiles = [build_profile(start, targets, h1, h1p) for h1, h1p in points]
+    # one batch of solves (the penalty's differences of all of them would cost more than they save)
+    evaluations = evaluate_many(profiles, model, m_start, targets, replan if replan is not None else Replan())
+    _, h1, h1p = max((ev.cost, h1, h1p) for ev, (h1, h1p) in zip(evaluations, points))
     return h1, h1p
 
 
@@ -476,7 +542,10 @@ def optimise_signum(start: Start, m_start: float, model: OnboardModel, targets: 
                 converged = True  # pinned on the constraints, or oscillating about the optimum
                 break
             prof = build_profile(start, targets, n1, n2)
-            ev = evaluate(prof, model, m_start, targets, replan)
+            # with the penalty's differences there, which the next iteration needs if this point is
+            # taken: one batch of solves (each profile's values as if evaluated alone)
+            batch = [prof] + (_difference_profiles(start, targets, n1, n2) if targets.gimbal_penalty > 0.0 else [])
+            ev = evaluate_many(batch, model, m_start, targets, replan)[0]
             history.append((n1, n2, ev.cost))
             visited.append((n1, n2))
             if ev.cost < best.evaluation.cost - targets.tolerance:
