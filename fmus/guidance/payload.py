@@ -198,6 +198,17 @@ def _grid(profile: Profile, model: OnboardModel, n: int, replan: "Replan | None"
     return grid
 
 
+def _coarse_levels(m_floor: float, m_start: float, replan: "Replan | None") -> np.ndarray:
+    """Geometric mass levels of the first (coarse) solve, from the floor to the start mass."""
+    key = ("coarse levels", m_floor, m_start)
+    if replan is not None and key in replan.grids:
+        return replan.grids[key]
+    levels = np.geomspace(m_floor, max(m_start, 1.01 * m_floor), COARSE_MASS_LEVELS)
+    if replan is not None:
+        replan.grids[key] = levels
+    return levels
+
+
 def _rows(air: _Air, idx: np.ndarray) -> _Air:
     return _Air(air.half_rho[idx], air.sound[idx], air.g[idx], air.g_n[idx], air.r[idx])
 
@@ -289,7 +300,7 @@ class Replan:
     evaluations: dict = field(default_factory=dict)
     coarse: tuple | None = None  # (grid, levels, Vdot or NaN, mass path) of the last five-level march
     dynamic: tuple | None = None  # (grid, Vdot with V gamma_dot less Vdot without) of the last profile
-    grids: dict = field(default_factory=dict)  # velocity grids by profile knots
+    grids: dict = field(default_factory=dict)  # velocity grids by profile knots, the coarse mass levels
 
 
 def _same_grid(saved: tuple | None, v: np.ndarray, levels: np.ndarray | None = None) -> bool:
@@ -343,7 +354,7 @@ def _evaluate_many(profiles: list[Profile], model: OnboardModel, m_start: float,
     h, hp, hpp = values
     air = _air(model, np.tile(v, n_prof), h.ravel())  # the altitude terms, shared by every solve
     m_lo = MASS_FLOOR_FRACTION * model.m0
-    coarse_levels = np.geomspace(m_lo, max(m_start, 1.01 * m_lo), COARSE_MASS_LEVELS)
+    coarse_levels = _coarse_levels(m_lo, m_start, replan)
     coarse = np.broadcast_to(coarse_levels[:, None], (COARSE_MASS_LEVELS, n))
     warm = replan is not None and _same_grid(replan.coarse, v, coarse)
     masses, solved_all = _coarse_march(model, grid, hp, air, coarse_levels, m_start, m_lo,
