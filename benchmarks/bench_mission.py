@@ -151,7 +151,7 @@ def ecos_process(ssp: Path, repeat: int) -> Optional[list[float]]:
 
     if importlib.util.find_spec("ecospy") is None:  # not imported here: it loads libecosc.so at import
         return None
-    # as tests/test_third_party.py drives it: libtbb preloaded, 0.1 s steps until Guidance.cutoff
+    # as tests/interop/test_third_party.py drives it: libtbb preloaded, 0.1 s steps until Guidance.cutoff
     script = ("import ctypes, sys\nfrom pathlib import Path\n"
               "tbb = Path(sys.prefix) / 'lib' / 'libtbb.so.12'\n"
               "tbb.is_file() and ctypes.CDLL(str(tbb), mode=ctypes.RTLD_GLOBAL)\n"

@@ -10,7 +10,7 @@ import argparse
 import tempfile
 from pathlib import Path
 
-FIXTURES = Path(__file__).resolve().parents[1] / "tests" / "orchestrator_fixtures"
+FIXTURES = Path(__file__).resolve().parents[1] / "tests" / "engine" / "fixtures"
 N = 20
 
 

@@ -53,7 +53,7 @@ The fix is a small C shim (``fmi_shim.c``, compiled per FMU with its GUID) that 
    exit (heap corruption, ``free(): corrupted unsorted chunks`` in libgfortran, exit code 134).
 
 pythonfmu-export.so uses only the limited API, so one build runs on CPython 3.10 .. 3.13 (tested:
-tests/test_python_versions.py). Another pythonfmu 0.7.0 defect worked around: ``findClass``
+tests/build_chain/test_python_versions.py). Another pythonfmu 0.7.0 defect worked around: ``findClass``
 releases a *borrowed* reference to the slave module's dict on every ``fmi2Instantiate``; the
 generated entry module re-retains it (:func:`fmus.common.embedded.retain`), otherwise the 2nd
 instantiation in a process segfaults.

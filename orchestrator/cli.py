@@ -15,13 +15,18 @@ from typing import Optional, Sequence
 from .errors import OrchestratorError
 
 
+SYSTEM_HELP = "the .ssd inside an .ssp or folder (default: SystemStructure.ssd)"
+
+
 def _parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="python -m orchestrator", description="FMI 2.0 / SSP 1.0 co-simulation")
     sub = p.add_subparsers(dest="command", required=True)
     v = sub.add_parser("validate", help="validate an .ssp/.ssd system or an .fmu")
     v.add_argument("path")
+    v.add_argument("--system", metavar="NAME.ssd", help=SYSTEM_HELP)
     r = sub.add_parser("run", help="simulate an .ssp/.ssd system")
     r.add_argument("path")
+    r.add_argument("--system", metavar="NAME.ssd", help=SYSTEM_HELP)
     r.add_argument("--step", type=float, help="macro step size [s] (default: master annotation)")
     r.add_argument("--stop-time", type=float, help="stop time [s] (default: DefaultExperiment/@stopTime)")
     r.add_argument("--algorithm", choices=["jacobi", "gauss-seidel"], help="master algorithm")
@@ -56,14 +61,18 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         return 2
     try:
         if args.command == "validate":
-            problems = api.validate(args.path)
+            problems = api.validate(args.path, system_file=args.system)
             for problem in problems:
                 print(problem)
             print(f"{args.path}: {'valid' if not problems else f'{len(problems)} problem(s)'}")
             return 1 if problems else 0
-        result = api.run(args.path, step=args.step, stop_time=args.stop_time, algorithm=args.algorithm,
-                         overrides=args.overrides, out_dir=args.out, progress=args.progress,
-                         output_format=args.output_format)
+        system = api.load(args.path, args.system)
+        try:
+            result = api.run(system, step=args.step, stop_time=args.stop_time, algorithm=args.algorithm,
+                             overrides=args.overrides, out_dir=args.out, progress=args.progress,
+                             output_format=args.output_format)
+        finally:
+            system.close()
     except OrchestratorError as e:
         print(f"error: {e}", file=sys.stderr)
         return 2

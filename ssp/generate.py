@@ -20,7 +20,7 @@ Usage::
                                                       # (or a variant from the nominal)
 
 ``--check`` compares values (after unit conversion, relative tolerance :data:`REL_TOL`), not bytes,
-so hand-formatting the files is harmless; the test ``tests/test_ssp_cli.py`` makes the same check
+so hand-formatting the files is harmless; the test ``tests/cli/test_ssp_cli.py`` makes the same check
 through the orchestrator. It also checks the variant systems (:data:`VARIANTS`): their subset
 parameter sets (values, and exactly the names the variant's guidance FMU has) and that the variant
 ``.ssd`` equals the nominal one outside the ``Guidance`` component (:func:`structure_drift`).

@@ -54,8 +54,7 @@ def test_every_path_and_module_in_the_layout_table_exists() -> None:
             continue
         base = REPO / path if path.endswith("/") else (REPO / path).parent
         for token in named_in(description):
-            where = REPO / token if "/" in token.rstrip("/") else base / token
-            if not where.exists():
+            if not (base / token).exists() and not (REPO / token).exists():  # relative to the row, or to the root
                 missing.append(f"{token} (row {path})")
     assert not missing, f"README's layout table names what is not in the tree: {missing}"
 
@@ -80,6 +79,45 @@ def test_every_tracked_folder_and_module_is_in_the_layout_table() -> None:
         if row is None or f.name not in {PurePosixPath(t).name for t in named_in(row)}:
             unlisted.append(str(f))
     assert not unlisted, f"tracked but not in README's layout table: {sorted(set(unlisted))}"
+
+
+# -- the tests mirror the packages --------------------------------------------------------------------
+
+#: what pytest does not collect by default (its ``norecursedirs``): a test folder must not be named so
+NOT_COLLECTED = ("build", "dist", "node_modules", "venv", "CVS", "_darcs")
+
+
+def test_every_test_module_sits_in_a_package_folder() -> None:
+    """tests/ holds folders (tests/vehicle/, tests/engine/, ...), conftest.py and this file only."""
+    flat = [str(f) for f in tracked() if len(f.parts) == 2 and f.parts[0] == "tests"
+            and f.name not in ("conftest.py", "test_layout.py")]
+    assert not flat, f"test files outside a package folder: {flat}"
+
+
+def test_no_test_folder_shadows_a_package_or_escapes_collection() -> None:
+    """``tests/`` is on sys.path while the suite runs, so a folder tests/orchestrator/ would be imported as
+    the (namespace) package ``orchestrator`` wherever the checkout itself is not on sys.path; a folder
+    named like one of pytest's ``norecursedirs`` (e.g. build/) would silently not be collected."""
+    packages = {f.parts[0] for f in tracked() if len(f.parts) > 1 and f.name == "__init__.py"}
+    folders = {f.parts[1] for f in tracked() if len(f.parts) > 2 and f.parts[0] == "tests"}
+    assert packages and folders
+    assert not folders & packages, f"test folders named like a package: {sorted(folders & packages)}"
+    assert not folders & set(NOT_COLLECTED), f"test folders pytest skips: {sorted(folders & set(NOT_COLLECTED))}"
+
+
+def test_the_session_fixtures_are_defined_once() -> None:
+    """The products and hosts of tests/conftest.py are built once: no other file defines a fixture of that name."""
+    def fixtures(path: Path) -> set[str]:
+        tree = ast.parse(path.read_text())
+        return {n.name for n in ast.walk(tree) if isinstance(n, ast.FunctionDef)
+                and any("fixture" in ast.unparse(d) for d in n.decorator_list)}
+
+    shared = fixtures(REPO / "tests" / "conftest.py")
+    assert {"build_dir", "host", "ramp_fmus"} <= shared
+    again = [f"{f}: {sorted(fixtures(REPO / f) & shared)}" for f in tracked()
+             if f.parts[0] == "tests" and f.suffix == ".py" and str(f) != "tests/conftest.py"
+             and fixtures(REPO / f) & shared]
+    assert not again, f"redefined session fixtures of tests/conftest.py: {again}"
 
 
 # -- the rules of docs/architecture.md ---------------------------------------------------------------

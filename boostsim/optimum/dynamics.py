@@ -21,7 +21,7 @@ and D = q C1 (m0/C2)^(1/2). Drag and lift are written with the Earth-relative ve
 The one deliberate difference: the lift coefficient's jumps at M = 1 and M = 5 are blended with a
 tanh step of half-width ``mach_blend`` x M (IPOPT needs derivatives). Away from the switches
 (|M - 1| > 0.3, |M - 5| > 1.5 for the default blend) the right-hand sides agree with the
-Vehicle's to rounding (tests/test_optimum.py); the replay through Vehicle.fmu measures the rest.
+Vehicle's to rounding (tests/cli/test_optimum.py); the replay through Vehicle.fmu measures the rest.
 """
 from __future__ import annotations
 

@@ -5,7 +5,7 @@ The default guidance needs one bounded scalar search (the free terminal slope h*
 this is the classic golden-section search with parabolic interpolation of Forsythe, Malcolm and
 Moler ("fmin", after Brent's *Algorithms for Minimization without Derivatives*, ch. 5). The
 arithmetic follows the same sequence as scipy's ``minimize_scalar(method="bounded")`` so both
-return the same point for the same function, bounds and ``xatol`` (``tests/test_scalar_search.py``
+return the same point for the same function, bounds and ``xatol`` (``tests/guidance/test_scalar_search.py``
 compares them when scipy is installed).
 """
 from __future__ import annotations

@@ -294,7 +294,7 @@ class Vehicle:
         """Acceleration and mass rate of Eq. (1): :meth:`_forces` in scalar form for the RK4 stages.
 
         The same floating-point operations in the same order as :meth:`_forces` (so the
-        trajectory is bit-identical, tests/test_vehicle_speed.py), without the outputs only
+        trajectory is bit-identical, tests/vehicle/test_vehicle_speed.py), without the outputs only
         :meth:`observe` needs, tuples or calls per vector operation. Where the body axes or the
         thrust's horizontal are degenerate (vertical flight, rest) it defers to :meth:`_forces`.
         """

@@ -1,6 +1,6 @@
 """Hostile .ssp archives through ``boostsim run`` (issue 9, point 3: bounded archives).
 
-Every case is generated from the small Ramp system (tests/orchestrator_fixtures: Source.fmu and Gain.fmu
+Every case is generated from the small Ramp system (tests/engine/fixtures: Source.fmu and Gain.fmu
 built with pythonfmu, ramp.ssd, source.ssv) and run as a user types it, in its own folder with its own
 TMPDIR. Each asserts the exit code, the first line of the message, that there is no traceback and that
 nothing is written outside the out dir (TMPDIR is empty afterwards, the folder holds only the input and
@@ -23,7 +23,7 @@ import pytest
 
 from orchestrator import ssp as limits
 
-FIXTURES = Path(__file__).resolve().parents[1] / "orchestrator_fixtures"
+FIXTURES = Path(__file__).resolve().parents[1] / "engine" / "fixtures"
 BOOSTSIM = Path(sys.executable).with_name("boostsim")
 SSD = (FIXTURES / "ramp.ssd").read_text()
 ARCHIVE_SSD = (SSD.replace('source="Source.fmu"', 'source="resources/Source.fmu"')
@@ -33,13 +33,9 @@ ARCHIVE_SSD = (SSD.replace('source="Source.fmu"', 'source="resources/Source.fmu"
 
 
 @pytest.fixture(scope="module")
-def fmus(tmp_path_factory: pytest.TempPathFactory) -> dict[str, bytes]:
-    from pythonfmu import FmuBuilder
-
-    out = tmp_path_factory.mktemp("fmus")
-    for name in ("Source", "Gain"):
-        FmuBuilder.build_FMU(FIXTURES / f"{name}.py", dest=out, project_files=[FIXTURES / "unitslave.py"])
-    return {name: (out / f"{name}.fmu").read_bytes() for name in ("Source", "Gain")}
+def fmus(ramp_fmus: Path) -> dict[str, bytes]:
+    """The contents of Source.fmu and Gain.fmu (tests/conftest.py builds them)."""
+    return {name: (ramp_fmus / f"{name}.fmu").read_bytes() for name in ("Source", "Gain")}
 
 
 def entries(fmus: dict[str, bytes], ssd: str = ARCHIVE_SSD) -> dict[str, bytes]:

@@ -7,6 +7,8 @@ annotation of ours, inline ParameterValues, FMUs at the archive root and under `
 """
 from __future__ import annotations
 
+import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -16,7 +18,6 @@ from .engines import boostsim_run, boostsim_validate, libcosim_run
 from .systems import REFERENCE_FMUS, Element, ssd_text, write_ssp
 
 FMI2 = REFERENCE_FMUS / "fmi2"
-FIXTURES = Path(__file__).resolve().parents[1] / "orchestrator_fixtures"
 needs_reference_fmus = pytest.mark.skipif(not FMI2.is_dir(), reason=f"Reference-FMUs not found at {REFERENCE_FMUS}")
 
 
@@ -77,16 +78,6 @@ def test_gauss_seidel_is_not_what_the_author_saw(tmp_path: Path) -> None:
     assert not np.array_equal(gs.columns["ft.Float64_continuous_output"][1:], lib["ft.Float64_continuous_output"])
 
 
-@pytest.fixture(scope="module")
-def ramp_fmus(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    from pythonfmu import FmuBuilder
-
-    out = tmp_path_factory.mktemp("fmus")
-    for name in ("Source", "Gain"):
-        FmuBuilder.build_FMU(FIXTURES / f"{name}.py", dest=out, project_files=[FIXTURES / "unitslave.py"])
-    return out
-
-
 def test_project_fmus_osp_system_vs_libcosim(ramp_fmus: Path, tmp_path: Path) -> None:
     """The project's own test FMUs (pythonfmu) in an OSP-authored system. Source.y = y0 + slope*t depends
     on the communication points: bit-identical because the engine steps an OSP system on libcosim's
@@ -140,9 +131,9 @@ def test_step_size_hint_needing_multi_rate_is_refused(tmp_path: Path) -> None:
     assert boostsim_run(same, tmp_path / "out2").returncode == 0  # a hint equal to the step is one rate
 
 
-@needs_reference_fmus
-def test_several_ssd_files_and_referenced_ssv(tmp_path: Path) -> None:
-    """SystemStructure.ssd by default, --system for another; a .ssv referenced by the second one."""
+def two_system_ssp(tmp_path: Path) -> Path:
+    """An .ssp with SystemStructure.ssd (stop 1 s, step 0.1 s) and Variant.ssd (stop 2 s, step 0.5 s, k = 2
+    from a .ssv only the variant references)."""
     elements = [Element("dq", FMI2 / "Dahlquist.fmu", "resources/Dahlquist.fmu")]
     default = ssd_text("Default", elements, stop=1.0, osp_step=0.1)
     variant = ssd_text("Variant", elements, stop=2.0, osp_step=0.5).replace(
@@ -151,14 +142,39 @@ def test_several_ssd_files_and_referenced_ssv(tmp_path: Path) -> None:
     ssv = ('<?xml version="1.0" encoding="UTF-8"?><ssv:ParameterSet version="1.0" name="dq" '
            'xmlns:ssv="http://ssp-standard.org/SSP1/SystemStructureParameterValues"><ssv:Parameters>'
            '<ssv:Parameter name="k"><ssv:Real value="2.0"/></ssv:Parameter></ssv:Parameters></ssv:ParameterSet>')
-    ssp = write_ssp(tmp_path / "two.ssp", default, elements, extra={"Variant.ssd": variant.encode(),
-                                                                   "resources/dq.ssv": ssv.encode()})
+    return write_ssp(tmp_path / "two.ssp", default, elements, extra={"Variant.ssd": variant.encode(),
+                                                                    "resources/dq.ssv": ssv.encode()})
+
+
+@needs_reference_fmus
+def test_several_ssd_files_and_referenced_ssv(tmp_path: Path) -> None:
+    """SystemStructure.ssd by default, --system for another; a .ssv referenced by the second one."""
+    ssp = two_system_ssp(tmp_path)
     a = boostsim_run(ssp, tmp_path / "a")
     b = boostsim_run(ssp, tmp_path / "b", "--system", "Variant.ssd")
     assert a.returncode == 0 and b.returncode == 0, a.stderr + b.stderr
     assert a.summary["system"] == "Default" and a.summary["steps"] == 10
     assert b.summary["system"] == "Variant" and b.summary["steps"] == 4 and b.summary["step_size_s"] == 0.5
     assert b.columns["dq.x"][-1] != a.columns["dq.x"][-1]  # k = 2 from the .ssv
+
+
+@needs_reference_fmus
+def test_generic_cli_takes_system_like_boostsim(tmp_path: Path) -> None:
+    """``python -m orchestrator validate|run --system NAME.ssd``, typed as a user would: the same flag as
+    ``boostsim``; a name the archive does not hold is exit 2 naming it."""
+    ssp = two_system_ssp(tmp_path)
+    generic = [sys.executable, "-m", "orchestrator"]
+    valid = subprocess.run([*generic, "validate", str(ssp), "--system", "Variant.ssd"], capture_output=True,
+                           text=True, timeout=120)
+    assert valid.returncode == 0 and valid.stdout.strip().endswith("valid"), valid.stdout + valid.stderr
+    run = subprocess.run([*generic, "run", str(ssp), "--system", "Variant.ssd", "--out", str(tmp_path / "o"),
+                          "--no-progress"], capture_output=True, text=True, timeout=120)
+    assert run.returncode == 0, run.stdout + run.stderr
+    assert "steps: 4" in run.stdout and (tmp_path / "o" / "Variant.csv").is_file(), run.stdout
+    missing = subprocess.run([*generic, "run", str(ssp), "--system", "Nope.ssd", "--out", str(tmp_path / "n")],
+                             capture_output=True, text=True, timeout=120)
+    assert missing.returncode == 2 and "system 'Nope.ssd' not found" in missing.stderr, missing.stderr
+    assert "Traceback" not in missing.stderr
 
 
 @needs_reference_fmus

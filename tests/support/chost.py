@@ -1,4 +1,4 @@
-"""The plain C FMI hosts of ``tests/chost/`` and the FMU folders they load.
+"""The plain C FMI hosts of ``tests/support/hosts/`` and the FMU folders they load.
 
 A C host runs with a clean environment (:func:`host_env`): no LD_PRELOAD, LD_LIBRARY_PATH, PYTHONPATH,
 PYTHONHOME; PATH holds only this venv's ``bin/`` (the shim's rule "python3 on PATH" finds a Python with
@@ -13,9 +13,9 @@ import zipfile
 from pathlib import Path
 from typing import Optional
 
-TESTS = Path(__file__).resolve().parents[1]
-HOST_SRC = TESTS / "chost" / "host.c"
-HOST3_SRC = TESTS / "chost" / "host3.c"
+HOSTS = Path(__file__).resolve().parent / "hosts"  # the C sources
+HOST_SRC = HOSTS / "host.c"
+HOST3_SRC = HOSTS / "host3.c"
 
 
 def compiler() -> Optional[str]:

@@ -22,7 +22,7 @@ from boostsim.ssp_package import PackageError, package_ssp
 from orchestrator.overrides import start_values
 from orchestrator.ssp import parse_xml, schema_problems
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 SSP_DIR = ROOT / "ssp"
 SSD = SSP_DIR / "BoostAscent.ssd"
 _spec = importlib.util.spec_from_file_location("boostsim_ssp_generate", SSP_DIR / "generate.py")

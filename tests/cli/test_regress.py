@@ -15,7 +15,7 @@ import pytest
 from boostsim import regress
 from boostsim.cli import main
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 REGRESSION = ROOT / "regression"
 SHORT = 20.0
 

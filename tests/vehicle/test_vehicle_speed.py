@@ -1,6 +1,6 @@
 """The fast Vehicle step (issue 18) flies the trajectory of the implementation it replaced, bit for bit.
 
-tests/fixtures/vehicle_trajectory_0ffa4e1.json holds states and every Observation field, as
+tests/vehicle/fixtures/vehicle_trajectory_0ffa4e1.json holds states and every Observation field, as
 float.hex, of the Vehicle at commit 0ffa4e1 (before the scalar right-hand side), for a pad launch
 through all three lift regimes, burnout and coast, and for an in-flight start at a latitude,
 with an alpha change in flight. Equality is exact (==), not a tolerance, up to the reference's

@@ -3,8 +3,9 @@ conservation in vacuum coast), rejected inputs, ground impact, and the plain C h
 
 The mission starts at rest on the pad; the parameters ``initial_altitude``, ``initial_speed`` and
 ``initial_flight_path_angle`` start the FMU in flight. Kepler orbits over a full period are tested on
-the plain model that the FMU wraps (tests/test_vehicle_physics.py::test_kepler_orbit_one_period_with_fmu_step_size);
-here the FMU is shown to step bit-identically to that model.
+the plain model that the FMU wraps
+(tests/vehicle/test_vehicle_physics.py::test_kepler_orbit_one_period_with_fmu_step_size); here the FMU
+is shown to step bit-identically to that model.
 """
 from __future__ import annotations
 
@@ -18,7 +19,7 @@ import pytest
 from boostsim.build import validate
 from support.chost import extract, run_host, table
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 ADAPTER = ROOT / "fmus" / "vehicle" / "vehicle_fmu.py"
 DT = 0.1
 

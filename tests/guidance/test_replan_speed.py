@@ -1,6 +1,6 @@
 """The array-speed re-plan (issue 18) finds the optima of the implementation it replaced.
 
-tests/fixtures/replan_optima_0ffa4e1.json holds (h_1, h_1', J, ok) of GuidanceComputer.plan at
+tests/guidance/fixtures/replan_optima_0ffa4e1.json holds (h_1, h_1', J, ok) of GuidanceComputer.plan at
 commit 0ffa4e1 (secant solves, finite-difference B4 partials, per-evaluation cold starts) for
 every case of benchmarks/bench_guidance.py, in both optimiser modes. The SIGNUM optimum is a
 lattice point of its steps: it must be the same point; J may move within the optimiser's
@@ -19,13 +19,13 @@ import pytest
 from fmus.guidance import flight_model, payload
 from fmus.guidance.computer import GuidanceComputer, GuidanceSettings
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT / "benchmarks"))
 import bench_guidance  # noqa: E402
 
 from fmus.vehicle.dynamics import Vehicle, VehicleParams  # noqa: E402
 
-REFERENCE = json.loads((ROOT / "tests" / "fixtures" / "replan_optima_0ffa4e1.json").read_text())["cases"]
+REFERENCE = json.loads((Path(__file__).parent / "fixtures" / "replan_optima_0ffa4e1.json").read_text())["cases"]
 MODEL = bench_guidance.onboard_model(VehicleParams())
 PAD = bench_guidance.navigation(Vehicle(VehicleParams()).observe())
 

@@ -1,4 +1,4 @@
-/* Minimal generic FMI 3.0 co-simulation host in plain C (no Python): tests/chost/host.c for FMI 3.0.
+/* Minimal generic FMI 3.0 co-simulation host in plain C (no Python): tests/support/hosts/host.c for FMI 3.0.
  * Used by the tests to prove that boostsim's FMI 3.0 FMUs (GuidanceC3.fmu) load and step in a
  * non-Python process, with the importer's choices this project's orchestrator makes: no event mode,
  * no early return, fixed communication points.

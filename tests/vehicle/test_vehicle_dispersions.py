@@ -92,13 +92,11 @@ def test_non_physical_values_are_rejected(changes, name):
         VehicleParams(**changes).validate()
 
 
-def test_vehicle_fmu_takes_them_through_the_ssp(tmp_path: Path):
+def test_vehicle_fmu_takes_them_through_the_ssp(build_dir: Path):
     """Vehicle.fmu declares them (bound in vehicle_truth.ssv) and an override changes the flight."""
     import orchestrator
-    from boostsim.build_all import build
 
-    build(tmp_path)
-    ssp = tmp_path / "BoostAscent-CGuidance.ssp"
+    ssp = build_dir / "BoostAscent-CGuidance.ssp"
     system = orchestrator.load(ssp)
     try:
         from boostsim import mission

@@ -31,7 +31,7 @@ from boostsim.cli import main
 from boostsim.ssp_package import SSD_NAME, package_ssp
 from orchestrator.overrides import start_values
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 SSP_DIR = ROOT / "ssp"
 NOMINAL_SSD = SSP_DIR / "BoostAscent.ssd"
 VARIANT_SSD = SSP_DIR / "cguidance" / "BoostAscent-CGuidance.ssd"

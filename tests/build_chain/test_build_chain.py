@@ -66,7 +66,7 @@ def test_no_build_machine_path_inside(fmu: Path) -> None:
     """Nothing in the FMU names this checkout, its venv or the interpreter that built it."""
     import sys
 
-    markers = {str(HERE.parent), sys.prefix, sys.base_prefix, str(Path(sys.executable).parent)}
+    markers = {str(HERE.parents[1]), sys.prefix, sys.base_prefix, str(Path(sys.executable).parent)}
     with zipfile.ZipFile(fmu) as zf:
         for name in zf.namelist():
             data = zf.read(name)

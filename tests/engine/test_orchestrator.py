@@ -12,30 +12,19 @@ import orchestrator
 from orchestrator import OrchestratorError, SspError
 from orchestrator.cli import main as cli_main
 
-FIXTURES = Path(__file__).parent / "orchestrator_fixtures"
+FIXTURES = Path(__file__).parent / "fixtures"
 TEMPLATE = (FIXTURES / "ramp.ssd").read_text()
 FT = 0.3048
 SLOPE = 3.048  # m/s from source.ssv -> u = 10*t ft
 K = 2.0  # inline parameter set of Gain
 
 
-@pytest.fixture(scope="session")
-def fmus(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    """Build Source.fmu and Gain.fmu once per session."""
-    from pythonfmu import FmuBuilder
-
-    out = tmp_path_factory.mktemp("fmus")
-    for name in ("Source", "Gain"):
-        FmuBuilder.build_FMU(FIXTURES / f"{name}.py", dest=out, project_files=[FIXTURES / "unitslave.py"])
-    return out
-
-
-def make_ssd(directory: Path, fmus: Path, text: str = TEMPLATE, name: str = "ramp.ssd",
+def make_ssd(directory: Path, ramp_fmus: Path, text: str = TEMPLATE, name: str = "ramp.ssd",
              transform: str = "", stop: str = "", replace: dict[str, str] | None = None) -> Path:
     """Write an SSD variant next to copies of the FMUs and source.ssv."""
     directory.mkdir(parents=True, exist_ok=True)
     for f in ("Source.fmu", "Gain.fmu"):
-        shutil.copy(fmus / f, directory / f)
+        shutil.copy(ramp_fmus / f, directory / f)
     shutil.copy(FIXTURES / "source.ssv", directory / "source.ssv")
     text = text.replace("<!--TRANSFORM-->", transform).replace("<!--STOP-->", stop)
     for old, new in (replace or {}).items():
@@ -47,8 +36,8 @@ def make_ssd(directory: Path, fmus: Path, text: str = TEMPLATE, name: str = "ram
 
 
 @pytest.fixture
-def ssd(tmp_path: Path, fmus: Path) -> Path:
-    return make_ssd(tmp_path, fmus)
+def ssd(tmp_path: Path, ramp_fmus: Path) -> Path:
+    return make_ssd(tmp_path, ramp_fmus)
 
 
 def stop_annotation(*conditions: str) -> str:
@@ -83,8 +72,8 @@ def test_gauss_seidel_sees_new_outputs_jacobi_delays_one_step(ssd: Path) -> None
     np.testing.assert_allclose(ja.signals["Gain.y"], K * 10 * np.r_[0.0, t[:-1]], atol=1e-12)
 
 
-def test_linear_transformation_after_unit_conversion(tmp_path: Path, fmus: Path) -> None:
-    path = make_ssd(tmp_path, fmus, transform='<ssc:LinearTransformation factor="0.5" offset="1"/>')
+def test_linear_transformation_after_unit_conversion(tmp_path: Path, ramp_fmus: Path) -> None:
+    path = make_ssd(tmp_path, ramp_fmus, transform='<ssc:LinearTransformation factor="0.5" offset="1"/>')
     r = orchestrator.run(path, progress=False)
     assert r.ok
     np.testing.assert_allclose(r.signals["Gain.y"], K * (0.5 * 10 * r.time + 1.0), atol=1e-12)
@@ -99,18 +88,18 @@ def test_parameter_sets_and_overrides(ssd: Path) -> None:
     np.testing.assert_allclose(r.signals["Gain.y"], K * 2 * r.time, atol=1e-12)
 
 
-def test_boolean_stop_condition(tmp_path: Path, fmus: Path) -> None:
-    path = make_ssd(tmp_path, fmus, stop=stop_annotation('<StopCondition component="Source" variable="stop"/>'))
+def test_boolean_stop_condition(tmp_path: Path, ramp_fmus: Path) -> None:
+    path = make_ssd(tmp_path, ramp_fmus, stop=stop_annotation('<StopCondition component="Source" variable="stop"/>'))
     r = orchestrator.run(path, overrides=["Source.t_stop=0.45"], progress=False)
     assert r.ok and r.steps == 5
     assert r.stop_reason.startswith("stop condition Source.stop at t=0.5")
     assert r.time[-1] == pytest.approx(0.5) and r.signals["Source.stop"][-1]
 
 
-def test_real_threshold_stop_condition(tmp_path: Path, fmus: Path) -> None:
+def test_real_threshold_stop_condition(tmp_path: Path, ramp_fmus: Path) -> None:
     stop = stop_annotation('<StopCondition component="Source" variable="count" threshold="7"/>',
                            '<StopCondition component="Source" variable="y" threshold="1.0"/>')
-    r = orchestrator.run(make_ssd(tmp_path, fmus, stop=stop), progress=False)
+    r = orchestrator.run(make_ssd(tmp_path, ramp_fmus, stop=stop), progress=False)
     assert r.steps == 4 and "Source.y > 1" in r.stop_reason  # y = 1.2192 m at t = 0.4
 
 
@@ -148,15 +137,15 @@ def test_fmu_termination_request_ends_the_run_with_every_result(ssd: Path, tmp_p
     assert len(r.output_path.read_text().splitlines()) == 1 + 5
 
 
-def test_ssp_archive_runs(tmp_path: Path, fmus: Path) -> None:
+def test_ssp_archive_runs(tmp_path: Path, ramp_fmus: Path) -> None:
     text = TEMPLATE.replace('source="Source.fmu"', 'source="resources/Source.fmu"') \
         .replace('source="Gain.fmu"', 'source="resources/Gain.fmu"').replace('source="source.ssv"',
                                                                             'source="resources/source.ssv"')
     ssp = tmp_path / "ramp.ssp"
     with zipfile.ZipFile(ssp, "w") as zf:
         zf.writestr("SystemStructure.ssd", text)
-        zf.write(fmus / "Source.fmu", "resources/Source.fmu")
-        zf.write(fmus / "Gain.fmu", "resources/Gain.fmu")
+        zf.write(ramp_fmus / "Source.fmu", "resources/Source.fmu")
+        zf.write(ramp_fmus / "Gain.fmu", "resources/Gain.fmu")
         zf.write(FIXTURES / "source.ssv", "resources/source.ssv")
     assert orchestrator.validate(ssp) == []
     r = orchestrator.run(ssp, progress=False)
@@ -164,21 +153,21 @@ def test_ssp_archive_runs(tmp_path: Path, fmus: Path) -> None:
 
 
 # -- bad inputs ----------------------------------------------------------------------------------
-def test_malformed_xml(tmp_path: Path, fmus: Path) -> None:
-    path = make_ssd(tmp_path, fmus, replace={"</ssd:Elements>": "</ssd:Element>"})
+def test_malformed_xml(tmp_path: Path, ramp_fmus: Path) -> None:
+    path = make_ssd(tmp_path, ramp_fmus, replace={"</ssd:Elements>": "</ssd:Element>"})
     (problem,) = problems_of(path)
     assert problem.startswith("ramp.ssd: malformed XML")
 
 
-def test_schema_violation(tmp_path: Path, fmus: Path) -> None:
-    path = make_ssd(tmp_path, fmus, replace={'kind="input"': 'kind="sideways"'})
+def test_schema_violation(tmp_path: Path, ramp_fmus: Path) -> None:
+    path = make_ssd(tmp_path, ramp_fmus, replace={'kind="input"': 'kind="sideways"'})
     problems = problems_of(path)
     assert any(p.startswith("ramp.ssd: line ") and "sideways" in p for p in problems)
 
 
-def test_doctype_and_external_entity_rejected(tmp_path: Path, fmus: Path) -> None:
+def test_doctype_and_external_entity_rejected(tmp_path: Path, ramp_fmus: Path) -> None:
     evil = '<?xml version="1.0"?>\n<!DOCTYPE x [<!ENTITY e SYSTEM "file:///etc/passwd">]>\n'
-    path = make_ssd(tmp_path, fmus, replace={'<?xml version="1.0" encoding="UTF-8"?>\n': evil})
+    path = make_ssd(tmp_path, ramp_fmus, replace={'<?xml version="1.0" encoding="UTF-8"?>\n': evil})
     (problem,) = problems_of(path)
     assert "DOCTYPE" in problem and problem.startswith("ramp.ssd:")
 
@@ -195,12 +184,12 @@ def test_ssp_entry_escaping_folder_rejected(tmp_path: Path) -> None:
     assert not (tmp_path.parent / "evil").exists()
 
 
-def test_semantic_problems_reported_together(tmp_path: Path, fmus: Path) -> None:
+def test_semantic_problems_reported_together(tmp_path: Path, ramp_fmus: Path) -> None:
     text = TEMPLATE.replace('source="Gain.fmu"', 'source="Missing.fmu"')  # missing FMU
     text = text.replace('<ssd:Connector name="stop" kind="output"><ssc:Boolean/></ssd:Connector>',
                         '<ssd:Connector name="stop" kind="output"><ssc:Real/></ssd:Connector>'  # type mismatch
                         '<ssd:Connector name="nope" kind="output"/>')  # unknown variable
-    path = make_ssd(tmp_path, fmus, text=text)
+    path = make_ssd(tmp_path, ramp_fmus, text=text)
     problems = problems_of(path)
     assert "ramp.ssd: Component Gain/source: FMU file 'Missing.fmu' not found" in problems
     assert "ramp.ssd: Component Source/Connector stop: type Real does not match Boolean variable in Source.fmu" \
@@ -208,36 +197,36 @@ def test_semantic_problems_reported_together(tmp_path: Path, fmus: Path) -> None
     assert "ramp.ssd: Component Source/Connector nope: variable 'nope' not found in Source.fmu" in problems
 
 
-def test_unknown_connector_type_and_unit_mismatch(tmp_path: Path, fmus: Path) -> None:
+def test_unknown_connector_type_and_unit_mismatch(tmp_path: Path, ramp_fmus: Path) -> None:
     conns = ('<ssd:Connection startElement="Source" startConnector="y" endElement="Gain" endConnector="h_nav"/>'
              '<ssd:Connection startElement="Source" startConnector="stop" endElement="Gain" endConnector="u"/>'
              '<ssd:Connection startElement="Source" startConnector="elapsed" endElement="Gain" endConnector="u"/>')
-    path = make_ssd(tmp_path, fmus, replace={"</ssd:Connections>": conns + "</ssd:Connections>"})
+    path = make_ssd(tmp_path, ramp_fmus, replace={"</ssd:Connections>": conns + "</ssd:Connections>"})
     problems = problems_of(path)
     assert "ramp.ssd: Connection Source.y -> Gain.h_nav: connector 'h_nav' not found in Gain.fmu" in problems
     assert any(p.startswith("ramp.ssd: Connection Source.stop -> Gain.u:") and "already connected" in p
                for p in problems)
     assert len(problems) == 3
-    path = make_ssd(tmp_path, fmus, replace={'startConnector="y" endElement="Gain"': 'startConnector="stop" '
+    path = make_ssd(tmp_path, ramp_fmus, replace={'startConnector="y" endElement="Gain"': 'startConnector="stop" '
                                              'endElement="Gain"'})
     assert problems_of(path) == ["ramp.ssd: Connection Source.stop -> Gain.u: type mismatch: Boolean output "
                                  "to Real input"]
-    path = make_ssd(tmp_path, fmus, replace={'startConnector="y" endElement="Gain"': 'startConnector="elapsed" '
+    path = make_ssd(tmp_path, ramp_fmus, replace={'startConnector="y" endElement="Gain"': 'startConnector="elapsed" '
                                              'endElement="Gain"'})
     assert problems_of(path) == ["ramp.ssd: Connection Source.elapsed -> Gain.u: unit mismatch: 's' [s] cannot "
                                  "be converted to 'ft' [m]"]
 
 
-def test_connector_unit_dimension_mismatch(tmp_path: Path, fmus: Path) -> None:
-    path = make_ssd(tmp_path, fmus, replace={'<ssd:Connector name="u" kind="input"><ssc:Real unit="ft"/>':
+def test_connector_unit_dimension_mismatch(tmp_path: Path, ramp_fmus: Path) -> None:
+    path = make_ssd(tmp_path, ramp_fmus, replace={'<ssd:Connector name="u" kind="input"><ssc:Real unit="ft"/>':
                                              '<ssd:Connector name="u" kind="input"><ssc:Real unit="m/s"/>'})
     problems = problems_of(path)
     assert "ramp.ssd: Component Gain/Connector u: unit 'm/s' [m.s-1] is incompatible with unit 'ft' [m] in " \
            "Gain.fmu" in problems
 
 
-def test_bad_parameter_bindings(tmp_path: Path, fmus: Path) -> None:
-    path = make_ssd(tmp_path, fmus, replace={'<ssv:Parameter name="k"><ssv:Real value="2.0"/></ssv:Parameter>':
+def test_bad_parameter_bindings(tmp_path: Path, ramp_fmus: Path) -> None:
+    path = make_ssd(tmp_path, ramp_fmus, replace={'<ssv:Parameter name="k"><ssv:Real value="2.0"/></ssv:Parameter>':
                                              '<ssv:Parameter name="kk"><ssv:Real value="2.0"/></ssv:Parameter>'
                                              '<ssv:Parameter name="y"><ssv:Real value="2.0"/></ssv:Parameter>'})
     (tmp_path / "source.ssv").write_text((FIXTURES / "source.ssv").read_text().replace('unit="m/s"', 'unit="m"'))
@@ -262,9 +251,9 @@ def test_bad_overrides(ssd: Path) -> None:
         orchestrator.run(ssd, step=-1.0, progress=False)
 
 
-def test_validate_single_fmu(fmus: Path) -> None:
-    assert isinstance(orchestrator.validate(fmus / "Source.fmu"), list)
-    assert orchestrator.validate(fmus / "Nothing.fmu") == [f"{fmus / 'Nothing.fmu'}: file not found"]
+def test_validate_single_fmu(ramp_fmus: Path) -> None:
+    assert isinstance(orchestrator.validate(ramp_fmus / "Source.fmu"), list)
+    assert orchestrator.validate(ramp_fmus / "Nothing.fmu") == [f"{ramp_fmus / 'Nothing.fmu'}: file not found"]
 
 
 def test_cli_exit_codes(ssd: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
@@ -279,14 +268,14 @@ def test_cli_exit_codes(ssd: Path, tmp_path: Path, capsys: pytest.CaptureFixture
     assert "value 'abc' is not a valid Real" in err and "Traceback" not in err
 
 
-def test_cli_conventions_match_boostsim(tmp_path: Path, fmus: Path, capsys: pytest.CaptureFixture[str]) -> None:
+def test_cli_conventions_match_boostsim(tmp_path: Path, ramp_fmus: Path, capsys: pytest.CaptureFixture[str]) -> None:
     """``python -m orchestrator`` as ``boostsim``: ``--out DIR``, problems on stdout with exit 1."""
-    path = make_ssd(tmp_path, fmus, text=TEMPLATE.replace('source="Gain.fmu"', 'source="Missing.fmu"'))
+    path = make_ssd(tmp_path, ramp_fmus, text=TEMPLATE.replace('source="Gain.fmu"', 'source="Missing.fmu"'))
     capsys.readouterr()
     assert cli_main(["validate", str(path)]) == 1
     out = capsys.readouterr().out
     assert "FMU file 'Missing.fmu' not found" in out and "problem(s)" in out
-    good = make_ssd(tmp_path / "good", fmus)
+    good = make_ssd(tmp_path / "good", ramp_fmus)
     assert cli_main(["run", str(good), "--out", str(tmp_path / "res"), "--no-progress"]) == 0
     assert (tmp_path / "res" / "Ramp.csv").is_file()
 
@@ -325,21 +314,21 @@ def test_ssp_symlink_and_escaping_source_rejected(tmp_path: Path) -> None:
     assert "SystemStructure.ssd: Component Gain: source '../Gain.fmu' points outside the archive" in problems
 
 
-def test_system_level_binding_and_prefix(tmp_path: Path, fmus: Path) -> None:
+def test_system_level_binding_and_prefix(tmp_path: Path, ramp_fmus: Path) -> None:
     binding = ('<ssd:ParameterBindings><ssd:ParameterBinding prefix="Gain."><ssd:ParameterValues>'
                '<ssv:ParameterSet version="1.0" name="sys"><ssv:Parameters>'
                '<ssv:Parameter name="bias"><ssv:Real value="0.3048" unit="m"/></ssv:Parameter>'
                '</ssv:Parameters></ssv:ParameterSet></ssd:ParameterValues></ssd:ParameterBinding>'
                '</ssd:ParameterBindings>')
-    path = make_ssd(tmp_path, fmus, replace={"<ssd:Elements>": binding + "<ssd:Elements>"})
+    path = make_ssd(tmp_path, ramp_fmus, replace={"<ssd:Elements>": binding + "<ssd:Elements>"})
     r = orchestrator.run(path, progress=False)
     np.testing.assert_allclose(r.signals["Gain.y"], K * 10 * r.time + 1.0, atol=1e-12)  # 0.3048 m = 1 ft
 
 
-def test_bad_annotations_and_parameter_file(tmp_path: Path, fmus: Path) -> None:
+def test_bad_annotations_and_parameter_file(tmp_path: Path, ramp_fmus: Path) -> None:
     stop = stop_annotation('<StopCondition component="Nope" variable="x"/>',
                            '<StopCondition component="Gain" variable="u"/>')
-    path = make_ssd(tmp_path, fmus, stop=stop, replace={'algorithm="gauss-seidel"': 'algorithm="newton"'})
+    path = make_ssd(tmp_path, ramp_fmus, stop=stop, replace={'algorithm="gauss-seidel"': 'algorithm="newton"'})
     (tmp_path / "source.ssv").write_text("<ssv:ParameterSet xmlns:ssv='http://ssp-standard.org/SSP1/"
                                          "SystemStructureParameterValues' version='1.0'/>")
     problems = problems_of(path)
@@ -350,15 +339,15 @@ def test_bad_annotations_and_parameter_file(tmp_path: Path, fmus: Path) -> None:
     assert any(p.startswith("source.ssv: line 1: schema:") for p in problems)
 
 
-def test_fmu_validation_via_fmpy(fmus: Path) -> None:
-    problems = orchestrator.validate(fmus / "Source.fmu")
+def test_fmu_validation_via_fmpy(ramp_fmus: Path) -> None:
+    problems = orchestrator.validate(ramp_fmus / "Source.fmu")
     assert problems and all(p.startswith("Source.fmu: ") for p in problems)  # pythonfmu omits InitialUnknowns
 
 
 def test_same_fmu_twice_in_a_loop(tmp_path: Path) -> None:
     import importlib.util
 
-    spec = importlib.util.spec_from_file_location("bench", Path(__file__).parents[1] / "benchmarks" /
+    spec = importlib.util.spec_from_file_location("bench", Path(__file__).parents[2] / "benchmarks" /
                                                   "bench_orchestrator.py")
     bench = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(bench)
@@ -370,20 +359,17 @@ def test_same_fmu_twice_in_a_loop(tmp_path: Path) -> None:
     np.testing.assert_allclose(r.signals["B.y19"], [0.0, 0.5, 1.25])
 
 
-def test_fmpy_default_logger_still_works_after_a_run(tmp_path: Path) -> None:
+def test_fmpy_default_logger_still_works_after_a_run(build_dir: Path) -> None:
     """A run registers its logger in fmpy's process-wide logger proxy; fmpy's own SSP runner used
     afterwards in the same process logs through that proxy and, before the fix, called freed
     memory (segmentation fault, exit 139). In a subprocess, so that a crash fails only this test."""
     import subprocess
     import sys
 
-    from boostsim.build_all import build
-
-    build(tmp_path)
     code = ("import gc, orchestrator\n"
             "from fmpy.ssp.simulation import simulate_ssp\n"
-            f"r = orchestrator.run({str(tmp_path / 'BoostAscent.ssp')!r}, stop_time=0.5, progress=False)\n"
+            f"r = orchestrator.run({str(build_dir / 'BoostAscent.ssp')!r}, stop_time=0.5, progress=False)\n"
             "del r; gc.collect()\n"
-            f"simulate_ssp({str(tmp_path / 'BoostAscent.ssp')!r}, stop_time=0.1, step_size=0.1)\n")
+            f"simulate_ssp({str(build_dir / 'BoostAscent.ssp')!r}, stop_time=0.1, step_size=0.1)\n")
     done = subprocess.run([sys.executable, "-W", "ignore", "-c", code], capture_output=True, text=True, timeout=300)
     assert done.returncode == 0, (done.returncode, done.stderr[-2000:])

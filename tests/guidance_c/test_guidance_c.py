@@ -36,7 +36,7 @@ from fmpy.validation import validate_fmu
 from fmus.guidance_c import make_table as mt
 from boostsim.build_c import TABLE_SIZE, build_c_fmu
 
-REPO = Path(__file__).resolve().parents[1]
+REPO = Path(__file__).resolve().parents[2]
 SSV = REPO / "ssp" / "guidance_c_table.ssv"
 FT = 0.3048
 SLUG = 14.59390293720636
@@ -446,7 +446,7 @@ def test_closed_loop_reaches_orbit(fmu, vehicle_fmu):
 
 
 def test_c_host_without_python(fmu, vehicle_fmu, tmp_path):
-    """GuidanceC + Vehicle in the project's plain C host (tests/chost/host.c, clean environment,
+    """GuidanceC + Vehicle in the project's plain C host (tests/support/hosts/host.c, clean environment,
     Jacobi coupling: one more step of delay than the Gauss-Seidel loop above)."""
     import subprocess
     import sys
@@ -458,7 +458,7 @@ def test_c_host_without_python(fmu, vehicle_fmu, tmp_path):
         pytest.skip("no C compiler")
     host = tmp_path / "host"
     subprocess.run([cc, "-O2", f"-I{Path(fmpy.__file__).parent / 'c-code'}", "-o", str(host),
-                    str(REPO / "tests" / "chost" / "host.c"), "-ldl"], check=True)
+                    str(REPO / "tests" / "support" / "hosts" / "host.c"), "-ldl"], check=True)
     dirs = {}
     for name, path in (("G", fmu), ("V", vehicle_fmu)):
         dirs[name] = tmp_path / name

@@ -16,7 +16,7 @@ import pytest
 from boostsim.build import validate
 from support.chost import extract
 
-REPO = Path(__file__).resolve().parents[1]
+REPO = Path(__file__).resolve().parents[2]
 SCRIPT = REPO / "fmus" / "guidance" / "guidance_fmu.py"
 ICD = REPO / "docs" / "guidance-icd.md"
 ICD_COLUMNS = ("name", "causality", "type", "unit", "display unit", "default", "range", "required", "description")

@@ -93,12 +93,9 @@ def simulate(python: Path, fmu: Path, out: Path) -> tuple[np.ndarray, str]:
 
 
 @pytest.fixture(scope="module")
-def fmus_built(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
-    from boostsim import build_all
-
-    out = tmp_path_factory.mktemp("build")
-    build_all.build(out, targets=["Vehicle.fmu", "Guidance.fmu"])
-    return {name: out / f"{name}.fmu" for name in JOBS}
+def fmus_built(build_dir: Path) -> dict[str, Path]:
+    """The FMUs as ``boostsim build`` built them (tests/conftest.py)."""
+    return {name: build_dir / f"{name}.fmu" for name in JOBS}
 
 
 @pytest.fixture(scope="module")

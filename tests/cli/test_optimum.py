@@ -29,7 +29,7 @@ from boostsim.optimum.replay import replay
 from fmus.vehicle.dynamics import Vehicle, VehicleParams
 
 FT, DEG = 0.3048, math.pi / 180.0
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 NOMINAL_PAYLOAD = 0.101361  # docs/optimum.md, `boostsim optimum` (160 intervals)
 
 

@@ -24,7 +24,7 @@ from fmus.common.units import DEG
 from fmus.vehicle.actuator import ThrustVectorActuator
 from fmus.vehicle.dynamics import VehicleParams
 
-REPO = Path(__file__).resolve().parents[1]
+REPO = Path(__file__).resolve().parents[2]
 CASES, _ = regress.load_cases(REPO / "regression" / "cases.toml")
 RATE_LIMIT = VehicleParams().tvc_rate_limit
 #: GuidanceC.fmu flies a piecewise-linear table (ssp/guidance_c_table.ssv) made from the nominal of

@@ -7,7 +7,7 @@
 * FMI 3.0 FMUs this master cannot run are refused with exit 2 and the reason on the first line: one
   that needs Event Mode (a Clock), one with an unsupported type (Binary) on a connection;
 * an Int64 beyond 2**53 fails the run with the reason (the float64 value buffer cannot carry it);
-* tests/chost/host3.c, a plain C FMI 3.0 host, steps GuidanceC3 to the same numbers host.c gets from
+* tests/support/hosts/host3.c, a plain C FMI 3.0 host, steps GuidanceC3 to the same numbers host.c gets from
   GuidanceC.
 
 The Reference-FMUs 3.0 are covered in tests/interop (docs/conformance.md).
@@ -25,11 +25,10 @@ import numpy as np
 import pytest
 
 from boostsim.build import fmi_headers_dir
+from interop.systems import REFERENCE_FMUS, Element, ssd_text, write_ssp
+from support.chost import HOSTS
 
-HERE = Path(__file__).resolve().parent
 BOOSTSIM = str(Path(sys.executable).with_name("boostsim"))
-sys.path.insert(0, str(HERE))  # tests/interop
-from interop.systems import REFERENCE_FMUS, Element, ssd_text, write_ssp  # noqa: E402
 
 REFERENCE_FMI3 = REFERENCE_FMUS / "fmi3"
 
@@ -157,7 +156,7 @@ def _compile(tmp: Path, source: str) -> Path:
         pytest.skip("no C compiler")
     exe = tmp / Path(source).stem
     subprocess.run([cc, "-O2", "-Wall", "-Wextra", "-Wno-unused-parameter", f"-I{fmi_headers_dir()}", "-o",
-                    str(exe), str(HERE / "chost" / source), "-ldl"], check=True)
+                    str(exe), str(HOSTS / source), "-ldl"], check=True)
     return exe
 
 

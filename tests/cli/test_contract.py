@@ -1,7 +1,7 @@
 """The guidance contract (docs/guidance-icd.md) enforced by `boostsim validate` / `boostsim run`.
 
 Removing a required signal from the FMU is caught by the orchestrator (the connection names a
-variable that does not exist, tests/test_swap_guidance.py); removing it *and* its connection
+variable that does not exist, tests/cli/test_swap_guidance.py); removing it *and* its connection
 leaves a valid SSP that would fly at the vehicle's default throttle: the contract check names it.
 """
 from __future__ import annotations
@@ -12,14 +12,11 @@ from pathlib import Path
 
 import pytest
 
-from boostsim.build_all import build
 from boostsim.cli import main
 
 
 @pytest.fixture(scope="module")
-def system_dir(tmp_path_factory) -> Path:
-    build_dir = tmp_path_factory.mktemp("contract_build")
-    build(build_dir)
+def system_dir(build_dir: Path, tmp_path_factory) -> Path:
     out = tmp_path_factory.mktemp("contract_system")
     with zipfile.ZipFile(build_dir / "BoostAscent.ssp") as z:
         z.extractall(out)

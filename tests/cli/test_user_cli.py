@@ -5,13 +5,13 @@ from __future__ import annotations
 
 import json
 import os
+import shutil
 import subprocess
 import sys
 from pathlib import Path
 
 import pytest
 
-from boostsim.build_all import build
 
 HERE = Path(__file__).resolve().parent
 BOOSTSIM = str(Path(sys.executable).with_name("boostsim"))
@@ -23,12 +23,13 @@ def boostsim(*args: str, cwd: Path) -> subprocess.CompletedProcess:
 
 
 @pytest.fixture(scope="module")
-def work(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    """A folder with build/ (the project's FMUs and systems) and MyGuidance.fmu, built with plain pythonfmu."""
+def work(build_dir: Path, tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A folder with build/ (the project's FMUs and systems, as ``boostsim build`` left them: the session's
+    build, copied) and MyGuidance.fmu, built with plain pythonfmu."""
     work = tmp_path_factory.mktemp("user")
-    build(work / "build")
+    shutil.copytree(build_dir, work / "build")
     subprocess.run([str(Path(sys.executable).with_name("pythonfmu")), "build", "-f",
-                    str(HERE / "user_fixtures" / "MyGuidance.py")], cwd=work, check=True, capture_output=True)
+                    str(HERE / "fixtures" / "MyGuidance.py")], cwd=work, check=True, capture_output=True)
     assert (work / "MyGuidance.fmu").is_file()
     return work
 

@@ -46,15 +46,16 @@ def wait_rows(table: Path, n: int, proc: subprocess.Popen, timeout: float = 240)
 
 
 @pytest.fixture(scope="module")
-def ssp(build_dir: Path) -> Path:
+def c_ssp(build_dir: Path) -> Path:
+    """The system with GuidanceC (fast: a table, no re-plans), so the campaigns here stay short."""
     return build_dir / "BoostAscent-CGuidance.ssp"
 
 
 @pytest.fixture(scope="module")
-def reference(ssp: Path, tmp_path_factory) -> Path:
+def reference(c_ssp: Path, tmp_path_factory) -> Path:
     """The campaign on a LocalCluster of 2 worker processes."""
     out = tmp_path_factory.mktemp("mc") / "two"
-    p = mc(str(ssp), "--runs", str(RUNS), "--seed", str(SEED), "--workers", "2", "--out", str(out))
+    p = mc(str(c_ssp), "--runs", str(RUNS), "--seed", str(SEED), "--workers", "2", "--out", str(out))
     assert p.returncode == 0, p.stderr
     assert "on 2 workers" in p.stdout
     return out
@@ -74,15 +75,15 @@ def test_two_local_workers(reference: Path):
         assert (reference / png).stat().st_size > 1000
 
 
-def test_one_worker_gives_the_same_table(ssp: Path, reference: Path, tmp_path: Path):
-    p = mc(str(ssp), "--runs", str(RUNS), "--seed", str(SEED), "--workers", "1", "--out", str(tmp_path / "one"))
+def test_one_worker_gives_the_same_table(c_ssp: Path, reference: Path, tmp_path: Path):
+    p = mc(str(c_ssp), "--runs", str(RUNS), "--seed", str(SEED), "--workers", "1", "--out", str(tmp_path / "one"))
     assert p.returncode == 0, p.stderr
     assert (tmp_path / "one" / "runs.csv").read_bytes() == (reference / "runs.csv").read_bytes()
 
 
-def test_interrupted_then_resumed(ssp: Path, reference: Path, tmp_path: Path):
+def test_interrupted_then_resumed(c_ssp: Path, reference: Path, tmp_path: Path):
     out = tmp_path / "stopped"
-    args = (str(ssp), "--runs", str(RUNS), "--seed", str(SEED), "--workers", "1", "--out", str(out))
+    args = (str(c_ssp), "--runs", str(RUNS), "--seed", str(SEED), "--workers", "1", "--out", str(out))
     proc = start_mc(*args)
     wait_rows(out / "runs.csv", 1, proc)
     proc.send_signal(signal.SIGINT)
@@ -102,7 +103,7 @@ def _free_port() -> int:
         return s.getsockname()[1]
 
 
-def test_external_cluster_through_scheduler(ssp: Path, reference: Path, tmp_path: Path):
+def test_external_cluster_through_scheduler(c_ssp: Path, reference: Path, tmp_path: Path):
     port = _free_port()
     address = f"tcp://127.0.0.1:{port}"
     env = dict(os.environ, DASK_DISTRIBUTED__SCHEDULER__ALLOWED_FAILURES="0")
@@ -117,7 +118,7 @@ def test_external_cluster_through_scheduler(ssp: Path, reference: Path, tmp_path
 
         with Client(address, timeout="60s") as client:
             client.wait_for_workers(2, timeout=120)
-        p = mc(str(ssp), "--runs", str(RUNS), "--seed", str(SEED), "--scheduler", address, "--out",
+        p = mc(str(c_ssp), "--runs", str(RUNS), "--seed", str(SEED), "--scheduler", address, "--out",
                str(tmp_path / "ext"))
         assert p.returncode == 0, p.stderr
         assert "on 2 workers" in p.stdout
@@ -132,12 +133,12 @@ def test_external_cluster_through_scheduler(ssp: Path, reference: Path, tmp_path
                 proc.kill()
 
 
-def test_killed_worker_is_recorded_crashed(ssp: Path, reference: Path, tmp_path: Path):
+def test_killed_worker_is_recorded_crashed(c_ssp: Path, reference: Path, tmp_path: Path):
     import psutil
 
     out = tmp_path / "killed"
     runs = 6
-    proc = start_mc(str(ssp), "--runs", str(runs), "--seed", str(SEED), "--workers", "2", "--out", str(out))
+    proc = start_mc(str(c_ssp), "--runs", str(runs), "--seed", str(SEED), "--workers", "2", "--out", str(out))
     wait_rows(out / "runs.csv", 1, proc)
     workers = [c for c in psutil.Process(proc.pid).children(recursive=True)
                if "spawn_main" in " ".join(c.cmdline())]
@@ -167,29 +168,29 @@ BAD = {
 
 
 @pytest.mark.parametrize("case", list(BAD))
-def test_malformed_dispersion_file(ssp: Path, tmp_path: Path, case: str):
+def test_malformed_dispersion_file(c_ssp: Path, tmp_path: Path, case: str):
     text, message = BAD[case]
     f = tmp_path / "bad.toml"
     f.write_text(text)
-    p = mc(str(ssp), "--runs", "2", "--dispersions", str(f), "--out", str(tmp_path / "o"))
+    p = mc(str(c_ssp), "--runs", "2", "--dispersions", str(f), "--out", str(tmp_path / "o"))
     assert p.returncode == 2
     lines = p.stderr.strip().splitlines()
     assert len(lines) == 1 and message in lines[0] and str(f) in lines[0], p.stderr
     assert not (tmp_path / "o" / "runs.csv").exists()
 
 
-def test_resume_with_another_seed_is_refused(ssp: Path, reference: Path, tmp_path: Path):
+def test_resume_with_another_seed_is_refused(c_ssp: Path, reference: Path, tmp_path: Path):
     import shutil
 
     out = tmp_path / "copy"
     shutil.copytree(reference, out)
-    p = mc(str(ssp), "--runs", str(RUNS + 1), "--seed", str(SEED + 1), "--resume", "--out", str(out))
+    p = mc(str(c_ssp), "--runs", str(RUNS + 1), "--seed", str(SEED + 1), "--resume", "--out", str(out))
     assert p.returncode == 2 and "another seed" in p.stderr and "Traceback" not in p.stderr
-    p = mc(str(ssp), "--runs", str(RUNS), "--seed", str(SEED), "--out", str(out))  # no --resume: not overwritten
+    p = mc(str(c_ssp), "--runs", str(RUNS), "--seed", str(SEED), "--out", str(out))  # no --resume: not overwritten
     assert p.returncode == 2 and "--resume" in p.stderr
 
 
-def test_unreachable_scheduler(ssp: Path, tmp_path: Path):
-    p = mc(str(ssp), "--runs", "2", "--scheduler", f"tcp://127.0.0.1:{_free_port()}", "--out", str(tmp_path / "o"))
+def test_unreachable_scheduler(c_ssp: Path, tmp_path: Path):
+    p = mc(str(c_ssp), "--runs", "2", "--scheduler", f"tcp://127.0.0.1:{_free_port()}", "--out", str(tmp_path / "o"))
     assert p.returncode == 2 and "cannot connect to the scheduler" in p.stderr and "Traceback" not in p.stderr
     assert not (tmp_path / "o").exists()  # nothing written: the same command works once the cluster is up

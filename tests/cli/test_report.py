@@ -8,14 +8,11 @@ import numpy as np
 import pytest
 
 from boostsim import report
-from boostsim.build_all import build
 from boostsim.cli import main
 
 
 @pytest.fixture(scope="module")
-def system(tmp_path_factory) -> Path:
-    build_dir = tmp_path_factory.mktemp("report_build")
-    build(build_dir)
+def system(build_dir: Path) -> Path:
     return build_dir / "BoostAscent.ssp"
 
 

@@ -3,8 +3,8 @@
 * fmpy: each FMU alone under fmpy's own master (the ``fmpy simulate`` command, ``fmpy.simulate_fmu``)
   and the coupled system under fmpy's SSP runner (``fmpy.ssp.simulation.simulate_ssp``), with the
   limits of that runner pinned down.
-* tests/chost/host.c, a plain C FMI host run with an *empty* environment: the coupled nominal mission
-  to cutoff, bit-identical with ``orchestrator.run(algorithm="jacobi")``; what a missing libpython,
+* tests/support/hosts/host.c, a plain C FMI host run with an *empty* environment: the coupled nominal
+  mission to cutoff, bit-identical with ``orchestrator.run(algorithm="jacobi")``; what a missing libpython,
   a wrong Python version or a broken numpy look like there.
 * libcosim (Open Simulation Platform) through libcosimpy, and ecos (ecospy), on the *unchanged*
   BoostAscent.ssp (SI .ssv values, the OSP FixedStepAlgorithm annotation): what their SSP loaders
@@ -16,10 +16,10 @@ Third-party engines run in fresh processes (``run_worker``), the orchestrator in
 As a script, for a build folder (value references change when the FMUs gain variables, so the C-host
 inputs are derived from the .ssd and the modelDescriptions, not committed)::
 
-    python tests/test_third_party.py connections BUILD > mission_connections.txt  # host.c --connections
-    python tests/test_third_party.py chost-command BUILD   # the full host command line of the mission
-    python tests/test_third_party.py sensitivity BUILD     # cutoff state of jacobi runs with m0 +-k ulp
-    python tests/test_third_party.py floors BUILD          # glibc/libstdc++ versions every binary needs
+    python tests/interop/test_third_party.py connections BUILD > mission_connections.txt  # host.c --connections
+    python tests/interop/test_third_party.py chost-command BUILD   # the full host command line of the mission
+    python tests/interop/test_third_party.py sensitivity BUILD     # cutoff state of jacobi runs with m0 +-k ulp
+    python tests/interop/test_third_party.py floors BUILD          # glibc/libstdc++ versions every binary needs
 """
 from __future__ import annotations
 
@@ -42,13 +42,13 @@ import pytest
 from support.chost import extract  # build_dir, ssp and host are tests/conftest.py's fixtures
 
 HERE = Path(__file__).parent
-ROOT = HERE.parent
+ROOT = HERE.parents[1]
 STEP = 0.1
 STATE = ("h", "V_i", "gamma_i", "m")  # the cutoff state compared between engines (Vehicle outputs)
 TYPE_CODE = {"Real": "r", "Integer": "i", "Boolean": "b"}  # host.c reference prefixes
 # Cutoff-state agreement expected between masters that are not bit-identical. Two effects set it:
 # (1) the mission's own sensitivity: perturbing Vehicle.m0 by 1-3 ulp in orchestrator jacobi runs
-#     (``python tests/test_third_party.py sensitivity BUILD``) moved the cutoff state by up to 214 m,
+#     (``python tests/interop/test_third_party.py sensitivity BUILD``) moved the cutoff state by up to 214 m,
 #     11 m/s and 0.86 mrad with the earlier default optimiser (L-BFGS-B) and by < 1e-9 with the
 #     current one (SIGNUM + step halvings);
 # (2) the one-step latency of a Jacobi-like master (libcosim) against Gauss-Seidel: the cutoff comes
@@ -123,7 +123,7 @@ def assert_same_mission(got: dict[str, float], want: dict[str, float], what: str
     d = differences(got, want)
     bad = {k: v for k, v in d.items() if not abs(v) <= MISSION_TOLERANCE[k]}
     assert not bad, (f"{what}: cutoff state differs by {bad} (tolerance {MISSION_TOLERANCE}); first check the "
-                     f"mission's own sensitivity: python tests/test_third_party.py sensitivity BUILD")
+                     f"mission's own sensitivity: python tests/interop/test_third_party.py sensitivity BUILD")
 
 
 @pytest.fixture(scope="module")
@@ -161,7 +161,7 @@ def run_worker(job: str, tmp: Path, timeout: float = 300, check: bool = True, **
     work = Path(tempfile.mkdtemp(prefix=f"{job}-", dir=tmp))
     spec, out = work / "job.json", work / "result.npz"
     spec.write_text(json.dumps({"job": job, "out": str(out), "kwargs": kwargs}))
-    code = (f"import sys; sys.path[:0] = {[str(HERE), str(ROOT)]!r}; import test_third_party as t; "
+    code = (f"import sys; sys.path[:0] = {[str(HERE), str(HERE.parent), str(ROOT)]!r}; import test_third_party as t; "
             "t.worker(sys.argv[1])")
     proc = subprocess.run([sys.executable, "-c", code, str(spec)], capture_output=True, text=True, timeout=timeout,
                           cwd=work, preexec_fn=_no_core_dump)  # libcosim crashes on purpose in two tests
@@ -330,9 +330,9 @@ def test_fmpy_ssp_runner_flies_the_mission(ssp: Path, build_dir: Path, info: Sys
 
 # -- the plain C host ------------------------------------------------------------------------------
 def connections_text(info: SystemInfo) -> str:
-    lines = ["# BoostAscent's connections (ssp/BoostAscent.ssd) for tests/chost/host.c: SRC DST as",
+    lines = ["# BoostAscent's connections (ssp/BoostAscent.ssd) for tests/support/hosts/host.c: SRC DST as",
              "# NAME.<r|i|b><valueReference>, instances named --fmu Vehicle ... --fmu Guidance ...",
-             "# (python tests/test_third_party.py connections BUILD_DIR)"]
+             "# (python tests/interop/test_third_party.py connections BUILD_DIR)"]
     for a, ac, b, bc in info.connections:
         lines.append(f"{info.ref(a, ac)} {info.ref(b, bc)}  # {a}.{ac} -> {b}.{bc}")
     return "\n".join(lines) + "\n"
@@ -794,7 +794,8 @@ def require_ecos() -> None:
 
     if importlib.util.find_spec("ecospy") is None:  # not imported here: it loads libecosc.so at import
         pytest.skip("ecospy not installed: pip install -e '.[test]'")
-    proc = subprocess.run([sys.executable, "-c", "import test_third_party as t; t._load_ecos()"], cwd=HERE,
+    proc = subprocess.run([sys.executable, "-c", "import sys; sys.path.insert(1, '..'); import test_third_party as t; t._load_ecos()"],
+                          cwd=HERE,
                           capture_output=True, text=True, timeout=60)
     if proc.returncode != 0:
         pytest.skip(f"ecospy's libecosc.so does not load: {proc.stderr.strip().splitlines()[-1:]}")

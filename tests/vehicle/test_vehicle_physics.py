@@ -1,7 +1,7 @@
 """Vehicle physics (plain Python): gravity, atmosphere, Appendix C aerodynamics, Appendix A frames,
 the body-force signs of Eqs. (3)-(5), Kepler orbits and the rocket equation.
 
-Everything here runs without an FMU; tests/test_vehicle_fmu.py repeats the key checks through
+Everything here runs without an FMU; tests/vehicle/test_vehicle_fmu.py repeats the key checks through
 Vehicle.fmu.
 """
 from __future__ import annotations

@@ -10,18 +10,15 @@ from scipy import stats
 
 import orchestrator
 from boostsim import mission
-from boostsim.build_all import build
 from boostsim.montecarlo import dispersions, statistics as st
 from fmus.common.units import FT, SLUG
 
-DEFAULT = Path(__file__).resolve().parents[1] / "ssp" / "dispersions.toml"
+DEFAULT = Path(__file__).resolve().parents[2] / "ssp" / "dispersions.toml"
 
 
 @pytest.fixture(scope="module")
-def built(tmp_path_factory) -> Path:
-    d = tmp_path_factory.mktemp("mc_stat_build")
-    build(d)
-    return d
+def built(build_dir: Path) -> Path:
+    return build_dir
 
 
 def load(ssp: Path, path: Path = DEFAULT) -> dispersions.DispersionSet:
