@@ -3,7 +3,8 @@
 :func:`run_supervised` takes the same settings as :func:`orchestrator.run` and returns a
 :class:`~orchestrator.api.RunResult` built from what the child left on disk:
 
-* the child (``python -m orchestrator.supervisor``) runs :func:`orchestrator.run` with its rows
+* the child (:func:`orchestrator.child.start`: a fork of this process on Linux, else a fresh
+  interpreter) runs :func:`orchestrator.run` with its rows
   spooled to ``<out>/.run-<pid>/rows.f64`` (one write per finished step), the FMI call in progress
   mapped to ``trace.f64`` and its temporary folders (extracted .ssp and FMUs) under
   ``<out>/.run-<pid>/tmp``; at its end it writes ``outcome.json``;
@@ -34,6 +35,7 @@ from typing import Any, Iterator, Optional
 
 import numpy as np
 
+from .child import start as start_child
 from .errors import OrchestratorError
 
 #: seconds a child may take to stop after a forwarded signal before it is killed
@@ -118,9 +120,9 @@ def run_supervised(system_path: Path, *, out_dir: Path, output_name: str, output
            "overrides": list(overrides or []), "progress": sys.stdout.isatty() if progress is None else progress,
            "spool": str(spool.resolve()), "trace": str(trace_path.resolve()), "signals": str(signals_file.resolve()),
            "outcome": str(outcome_file.resolve())}
-    env = dict(os.environ, TMPDIR=str((work / "tmp").resolve()))
+    env = {"TMPDIR": str((work / "tmp").resolve())}
     received: list[str] = []
-    child: Optional[subprocess.Popen] = None
+    child: Any = None
 
     def forward(signum: int, frame: Any) -> None:
         received.append(_signal_name(signum))
@@ -131,22 +133,24 @@ def run_supervised(system_path: Path, *, out_dir: Path, output_name: str, output
     previous = {s: signal.signal(s, forward) for s in (signal.SIGINT, signal.SIGTERM)}
     wall0 = time.perf_counter()
     try:
-        with open(work / "stderr.txt", "wb") as err:
-            # own session: a terminal's Ctrl-C reaches the supervisor only, which forwards it once
-            child = subprocess.Popen([sys.executable, "-c", _CHILD_BOOT, json.dumps(job)],
-                                     stdin=subprocess.DEVNULL, stderr=err, env=env, start_new_session=True)
-            deadline = None
-            while True:
-                try:
-                    rc = child.wait(timeout=0.2)
-                    break
-                except subprocess.TimeoutExpired:
-                    pass
-                if received and deadline is None:
-                    deadline = time.monotonic() + GRACE_SECONDS
-                if deadline is not None and time.monotonic() > deadline:
-                    with contextlib.suppress(ProcessLookupError):
-                        child.kill()
+        # own session: a terminal's Ctrl-C reaches the supervisor only, which forwards it once
+        child = start_child("orchestrator.supervisor:_child", job, stderr_path=work / "stderr.txt", env=env,
+                            new_session=True)
+        for name in received[:1]:  # arrived while the child was being started (not forwarded yet)
+            with contextlib.suppress(ProcessLookupError):
+                child.send_signal(getattr(signal, name))
+        deadline = None
+        while True:
+            try:
+                rc = child.wait(timeout=0.2)
+                break
+            except subprocess.TimeoutExpired:
+                pass
+            if received and deadline is None:
+                deadline = time.monotonic() + GRACE_SECONDS
+            if deadline is not None and time.monotonic() > deadline:
+                with contextlib.suppress(ProcessLookupError):
+                    child.kill()
         wall = time.perf_counter() - wall0
         outcome = json.loads(outcome_file.read_text()) if outcome_file.is_file() else None
         if outcome is not None and "error" in outcome:
@@ -214,16 +218,7 @@ def _order(job: dict) -> list[str]:
     return json.loads(order_file.read_text()) if order_file.is_file() else []
 
 
-# -- the child -------------------------------------------------------------------------------------
-#: the child's first lines: signals are noted from the very start, before the engine is imported
-_CHILD_BOOT = """
-import json, signal, sys
-early = []
-for s in (signal.SIGINT, signal.SIGTERM):
-    signal.signal(s, lambda signum, frame: early.append(signum))
-from orchestrator.supervisor import _child
-sys.exit(_child(json.loads(sys.argv[1]), early))
-"""
+# -- the child (orchestrator.child: a fork of the supervisor, else a fresh interpreter) --------------
 
 
 def _child(job: dict, early: Optional[list[int]] = None) -> int:

@@ -98,22 +98,6 @@ def check_system(system: System) -> list[str]:
 #: seconds the FMUs of one system get to load and initialise in :func:`probe_binaries`
 PROBE_SECONDS = 300.0
 
-_PROBE_CHILD = """
-import json, sys
-from pathlib import Path
-import numpy as np
-from orchestrator.ssp import open_system
-from orchestrator.validation import _probe_here
-job = json.loads(sys.argv[1])
-system = open_system(job["ssd"])
-try:
-    trace = np.memmap(job["trace"], dtype=np.float64, mode="r+", shape=(2,))
-    print(json.dumps(_probe_here(system, trace)))
-finally:
-    system.close()
-"""
-
-
 def probe_binaries(system: System) -> list[str]:
     """Load, instantiate and initialise every FMU the way a run does, then free them (problems listed).
 
@@ -124,29 +108,34 @@ def probe_binaries(system: System) -> list[str]:
     import shutil
     import signal
     import subprocess
-    import sys
     import tempfile
 
     import numpy as np
 
+    from .child import start
     from .execution import traced_call
     from .master import master_order
 
     work = Path(tempfile.mkdtemp(prefix="orchestrator-probe-"))
     try:
-        trace_path = work / "trace.f64"
+        trace_path, result_path = work / "trace.f64", work / "problems.json"
         trace_path.write_bytes(bytes(16))
-        job = {"ssd": str(Path(system.ssd_path).resolve()), "trace": str(trace_path)}
+        job = {"ssd": str(Path(system.ssd_path).resolve()), "trace": str(trace_path), "result": str(result_path)}
         (work / "tmp").mkdir()
-        env = dict(os.environ, TMPDIR=str(work / "tmp"))
+        child = start("orchestrator.validation:_probe_child", job, stdout_path=work / "stdout.txt",
+                      stderr_path=work / "stderr.txt", env={"TMPDIR": str(work / "tmp")})
         try:
-            done = subprocess.run([sys.executable, "-c", _PROBE_CHILD, json.dumps(job)], capture_output=True,
-                                  text=True, env=env, timeout=PROBE_SECONDS, stdin=subprocess.DEVNULL)
-            code, out = done.returncode, done.stdout
+            code = child.wait(timeout=PROBE_SECONDS)
         except subprocess.TimeoutExpired:
-            code, out = None, ""
-        if code == 0:
-            problems = json.loads(out.strip().splitlines()[-1])
+            child.kill()
+            child.wait()
+            code = None
+        finally:
+            if child.poll() is None:  # interrupted (Ctrl-C) while waiting: no child left behind
+                child.kill()
+                child.wait()
+        if code == 0 and result_path.is_file():
+            problems = json.loads(result_path.read_text())
             # the probe read its .ssd on its own: report under the name this system's messages use
             return [p.replace(f"{Path(system.ssd_path).name}: ", f"{system.ssd_file}: ", 1) for p in problems]
         trace = np.fromfile(trace_path, dtype=np.float64, count=2)
@@ -162,10 +151,31 @@ def probe_binaries(system: System) -> list[str]:
             except ValueError:
                 sig = f"signal {-code}"
             return [f"{where}: crashed ({sig}){during}"]
-        last = (done.stderr.strip().splitlines() or [""])[-1][:300]
+        last = ((work / "stderr.txt").read_text(errors="replace").strip().splitlines() or [""])[-1][:300]
         return [f"{where}: the process loading the FMUs exited with code {code}{during}: {last}".rstrip(": ")]
     finally:
         shutil.rmtree(work, ignore_errors=True)
+
+
+def _probe_child(job: dict, early: Optional[list[int]] = None) -> int:
+    """The probe's child process (:func:`orchestrator.child.start`): problems written to ``job["result"]``."""
+    import json
+    import signal
+
+    import numpy as np
+
+    for s in (signal.SIGINT, signal.SIGTERM):  # as any process: a signal ends the probe
+        signal.signal(s, signal.SIG_DFL if s == signal.SIGTERM else signal.default_int_handler)
+    if early:
+        return 128 + early[0]
+    system = open_system(job["ssd"])
+    try:
+        trace = np.memmap(job["trace"], dtype=np.float64, mode="r+", shape=(2,))
+        problems = _probe_here(system, trace)
+    finally:
+        system.close()
+    Path(job["result"]).write_text(json.dumps(problems))
+    return 0
 
 
 def _probe_here(system: System, trace: Any = None) -> list[str]:
