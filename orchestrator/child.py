@@ -99,6 +99,10 @@ def _run_forked(function: Any, job: dict, stderr_path: Optional[Path], stdout_pa
                 fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o644)
                 os.dup2(fd, target)
                 os.close(fd)
+        import faulthandler
+
+        if faulthandler.is_enabled():  # (e.g. under pytest) its dump goes to the child's stderr too
+            faulthandler.enable(2)
         os.environ.update(env)
         import tempfile
 

@@ -13,8 +13,6 @@ import sys
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
 from fmus.common.units import DEG, FT, PSF
 
 EXIT_OK, EXIT_FAILED, EXIT_USAGE = 0, 1, 2
@@ -131,6 +129,8 @@ def main(args: argparse.Namespace, system_path: Path) -> int:
     result: dict[str, Any] = {"system": str(system_path), "overrides": list(args.overrides),
                               "meshes": [study.summary(s) for s in sols]}
     if args.refine:
+        import numpy as np
+
         from .collocation import interval_errors
 
         for s, row in zip(sols, result["meshes"]):
