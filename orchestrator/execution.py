@@ -34,7 +34,7 @@ _perf = time.perf_counter
 #: FMI 2.0 variable type -> the port (FMI get/set function family) that carries it: an Enumeration
 #: is read and written with fmi2GetInteger/fmi2SetInteger (FMI 2.0 section 2.1.7)
 PORT_TYPE = {"Real": "Real", "Integer": "Integer", "Enumeration": "Integer", "Boolean": "Boolean"}
-FMI2_DISCARD = 2
+FMI2_WARNING, FMI2_DISCARD = 1, 2
 FMI2_LAST_SUCCESSFUL_TIME, FMI2_TERMINATED = 2, 3  # fmi2StatusKind
 STATUS_LABELS = ["OK", "WARNING", "DISCARD", "ERROR", "FATAL", "PENDING"]
 #: log categories enabled when an FMU declares them (FMI 2.0 standard categories for non-OK statuses)
@@ -63,6 +63,13 @@ def traced_call(trace: np.ndarray, components: list[str]) -> tuple[Optional[str]
         return None, "", float(trace[1])
     name = components[pos] if 0 <= pos < len(components) else None
     return name, CALLS[code] if code < len(CALLS) else "an FMI call", float(trace[1])
+
+
+def _status_error(function: str, status: int) -> Exception:
+    """fmpy's exception for an FMI call returning ``status`` (as its own wrapper raises it)."""
+    from fmpy.fmi1 import FMICallException
+
+    return FMICallException(function=function, status=status)
 
 
 class FmuCallError(Exception):
@@ -201,15 +208,31 @@ class Slave:
         c = self.fmu.component
         base = self.position * TRACE_BASE
         pre = self.PREFIX
-        self._get = tuple((getattr(self.fmu, f"{pre}Get{t}"), (c,) + self._array_args(p), p.view,
+        self._get = tuple((self._direct(f"{pre}Get{t}"), (c,) + self._array_args(p), p.view,
                            self.out_slices[t], f"{pre}Get{t}", base + _CODE[f"{pre}Get{t}"])
                           for t, p in self.outputs.items() if p.n)
-        self._set = tuple((getattr(self.fmu, f"{pre}Set{t}"), (c,) + self._array_args(p), p.view, self.in_src[t],
+        self._set = tuple((self._direct(f"{pre}Set{t}"), (c,) + self._array_args(p), p.view, self.in_src[t],
                            self.in_factor[t], self.in_offset[t], self.signal_type(t) == "Real", f"{pre}Set{t}",
                            base + _CODE[f"{pre}Set{t}"])
                           for t, p in self.inputs.items() if p.n)
         self._step_code = base + _CODE[f"{pre}DoStep"]
         self._step = getattr(self.fmu, f"{pre}DoStep")
+        self._step_direct = self._direct(f"{pre}DoStep")
+
+    def _direct(self, function: str) -> Callable[..., int]:
+        """The FMI function as loaded from the binary (ctypes, returning the status; fmpy's wrapper adds a
+        Python call per FMI call that only checks the status, which the per-step methods do themselves);
+        fmpy's wrapper (status 0 when it returns) when fmpy logs the calls or the function is not there."""
+        functions = getattr(self.fmu, "_functions", None)
+        if getattr(self.fmu, "fmiCallLogger", None) is None and isinstance(functions, dict) and function in functions:
+            return functions[function]
+        wrapped = getattr(self.fmu, function)
+
+        def call(*args: Any) -> int:
+            wrapped(*args)
+            return 0
+
+        return call
 
     def get_outputs(self, values: np.ndarray, t: float) -> None:
         """Copy the slave's outputs into the value buffer (one FMI call per type)."""
@@ -219,7 +242,9 @@ class Slave:
             trace[1] = t
             t0 = _perf()
             try:
-                fn(*args)
+                status = fn(*args)
+                if status > FMI2_WARNING:
+                    raise _status_error(call, status)
             except Exception as e:
                 raise FmuCallError(self.name, call, t, e) from e
             finally:
@@ -256,7 +281,9 @@ class Slave:
             trace[1] = t
             t0 = _perf()
             try:
-                fn(*args)
+                status = fn(*args)
+                if status > FMI2_WARNING:
+                    raise _status_error(call, status)
             except Exception as e:
                 raise FmuCallError(self.name, call, t, e) from e
             finally:
@@ -270,7 +297,9 @@ class Slave:
         trace[1] = t
         t0 = _perf()
         try:
-            self._step(self.fmu.component, t, h, 1)
+            status = self._step_direct(self.fmu.component, t, h, 1)
+            if status > FMI2_WARNING:
+                raise _status_error("fmi2DoStep", status)
         except Exception as e:
             if getattr(e, "status", None) != FMI2_DISCARD:
                 raise FmuCallError(self.name, "fmi2DoStep", t, e) from e

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, fields, replace
+from typing import Callable
 
 from . import actuator, aero, atmosphere, earth
 from .constants import BETA, DEG, FT, G0, LBF, MU_EARTH, OMEGA_EARTH, R_EARTH, RHO0, SLUG, DRAG_C1, DRAG_C2
@@ -211,8 +212,7 @@ class Vehicle:
         p = self.params
         self._cl_by_regime = (aero.lift_coefficient(0.0, p.alpha, self._geo),
                               aero.lift_coefficient(1.0, p.alpha, self._geo), self._cl_hyper)
-        self._rhs_constants = (p.r_earth, p.mu, p.burnout_mass_ratio * p.m0, p.thrust, p.omega, p.rho0, p.beta,
-                               self._drag_area, p.wing_area, p.isp * p.g0, p.lift_scale, p.wind_speed)
+        self._acceleration = self._make_acceleration()
 
     def set_alpha(self, alpha: float) -> None:
         """Change the angle of attack in flight (a tunable parameter)."""
@@ -289,80 +289,93 @@ class Vehicle:
         fr = self._forces(s, theta_t, throttle)
         return [s[3], s[4], s[5], fr.accel[0], fr.accel[1], fr.accel[2], fr.mdot]
 
-    def _acceleration(self, x: float, y: float, z: float, vx: float, vy: float, vz: float, m: float,
-                      cos_t: float, sin_t: float, throttle: float, theta_t: float) -> tuple[float, float, float, float]:
-        """Acceleration and mass rate of Eq. (1): :meth:`_forces` in scalar form for the RK4 stages.
+    def _make_acceleration(self) -> Callable[..., tuple[float, float, float, float]]:
+        """The RK4 stages' right-hand side for the current parameters (rebuilt when they change):
+        ``acceleration(x, y, z, vx, vy, vz, m, cos_t, sin_t, throttle, theta_t)`` gives the
+        acceleration and mass rate of Eq. (1), :meth:`_forces` in scalar form.
 
         The same floating-point operations in the same order as :meth:`_forces` (so the
         trajectory is bit-identical, tests/test_vehicle_speed.py), without the outputs only
-        :meth:`observe` needs, tuples or calls per vector operation. Where the body axes or the
+        :meth:`observe` needs, tuples or calls per vector operation; the parameters are the
+        closure's constants (no attribute look-ups per call). Where the body axes or the
         thrust's horizontal are degenerate (vertical flight, rest) it defers to :meth:`_forces`.
         """
-        (r_earth, mu, m_burnout, full_thrust, omega, rho0, beta, drag_area, wing_area, exhaust_speed, lift_scale,
-         wind_speed) = self._rhs_constants
-        rn = math.sqrt(x * x + y * y + z * z)
-        vn = math.sqrt(vx * vx + vy * vy + vz * vz)
-        # trajectory-plane normal r x v (earth.body_axes); degenerate plane: the general code
-        nx, ny, nz = y * vz - z * vy, z * vx - x * vz, x * vy - y * vx
-        if not math.sqrt(nx * nx + ny * ny + nz * nz) > 1e-14 * rn * vn:
-            return self._acceleration_general(x, y, z, vx, vy, vz, m, theta_t, throttle)
-        rx, ry, rz = x / rn, y / rn, z / rn
-        bx, by, bz = vx / vn, vy / vn, vz / vn  # x_b
-        # horizontal = (r_hat x x_b) x r_hat
-        cx, cy, cz = ry * bz - rz * by, rz * bx - rx * bz, rx * by - ry * bx
-        hx, hy, hz = cy * rz - cz * ry, cz * rx - cx * rz, cx * ry - cy * rx
-        hn = math.sqrt(hx * hx + hy * hy + hz * hz)
-        if hn <= 1e-12:
-            return self._acceleration_general(x, y, z, vx, vy, vz, m, theta_t, throttle)
-        hx, hy, hz = hx / hn, hy / hn, hz / hn
-        if m > m_burnout:
-            thrust = full_thrust * throttle
-        else:  # an RK4 stage past burnout sees the burnout mass (as :meth:`_forces`)
-            thrust, m = 0.0, m_burnout
-        fx = thrust * (cos_t * hx + sin_t * rx)
-        fy = thrust * (cos_t * hy + sin_t * ry)
-        fz = thrust * (cos_t * hz + sin_t * rz)
-        ex, ey, ez = vx - -omega * y, vy - omega * x, vz - 0.0  # V_e = V - Omega x r
-        h = rn - r_earth
-        if wind_speed != 0.0:  # relative to the air, which moves east (as :meth:`_forces`)
-            p = self.params
-            w = atmosphere.wind_speed_at(h, wind_speed, p.wind_altitude, p.wind_width) / math.hypot(x, y)
-            ex, ey = ex + w * y, ey - w * x
-        ve_n = math.sqrt(ex * ex + ey * ey + ez * ez)
-        if ve_n > 1e-9:
-            rho = rho0 * math.exp(beta * h)
-            if self._density_perturbed:
-                p = self.params
-                rho *= atmosphere.density_factor(h, p.density_scale, p.density_wave1, p.density_wave2,
-                                                 p.density_wave_top)
-            q = 0.5 * rho * ve_n * ve_n
-            drag = q * drag_area  # Appendix C
-            cl_subsonic, cl_supersonic, cl_hypersonic = self._cl_by_regime
-            # the Mach regime (1 and 5 are the thresholds): exactly as :meth:`_forces` decides it, with
-            # the speed of sound looked up only within 0.5 % of a threshold's speed range
-            if ve_n < _SURELY_SUBSONIC:
-                cl = cl_subsonic
-            elif _SURELY_SUPERSONIC_LOW < ve_n < _SURELY_SUPERSONIC_HIGH:
-                cl = cl_supersonic
-            elif ve_n > _SURELY_HYPERSONIC:
-                cl = cl_hypersonic
-            else:
-                mach = ve_n / atmosphere.speed_of_sound(h)
-                cl = cl_subsonic if mach < 1.0 else cl_supersonic if mach < 5.0 else cl_hypersonic
-            lift = q * wing_area * lift_scale * cl
-            ex, ey, ez = ex / ve_n, ey / ve_n, ez / ve_n
-            up = rx * ex + ry * ey + rz * ez
-            lx, ly, lz = rx - up * ex, ry - up * ey, rz - up * ez
-            ln = math.sqrt(lx * lx + ly * ly + lz * lz)
-            if ln > 1e-12:
-                lx, ly, lz = lx / ln, ly / ln, lz / ln
-            else:
-                lx = ly = lz = 0.0
-            fx += -drag * ex + lift * lx
-            fy += -drag * ey + lift * ly
-            fz += -drag * ez + lift * lz
-        k = -mu / (rn * rn * rn)  # inverse-square gravity
-        return ((fx + m * (k * x)) / m, (fy + m * (k * y)) / m, (fz + m * (k * z)) / m, -thrust / exhaust_speed)
+        p = self.params
+        r_earth, mu, m_burnout, full_thrust, omega = p.r_earth, p.mu, p.burnout_mass_ratio * p.m0, p.thrust, p.omega
+        rho0, beta, drag_area, wing_area, exhaust_speed = p.rho0, p.beta, self._drag_area, p.wing_area, p.isp * p.g0
+        lift_scale, wind_speed, wind_altitude, wind_width = p.lift_scale, p.wind_speed, p.wind_altitude, p.wind_width
+        perturbed, density_scale, density_wave1, density_wave2, density_wave_top = (
+            self._density_perturbed, p.density_scale, p.density_wave1, p.density_wave2, p.density_wave_top)
+        cl_subsonic, cl_supersonic, cl_hypersonic = self._cl_by_regime
+        general = self._acceleration_general
+        sqrt, exp, hypot = math.sqrt, math.exp, math.hypot
+        wind_speed_at, density_factor, speed_of_sound = (atmosphere.wind_speed_at, atmosphere.density_factor,
+                                                         atmosphere.speed_of_sound)
+
+        def acceleration(x: float, y: float, z: float, vx: float, vy: float, vz: float, m: float,
+                         cos_t: float, sin_t: float, throttle: float, theta_t: float
+                         ) -> tuple[float, float, float, float]:
+            rn = sqrt(x * x + y * y + z * z)
+            vn = sqrt(vx * vx + vy * vy + vz * vz)
+            # trajectory-plane normal r x v (earth.body_axes); degenerate plane: the general code
+            nx, ny, nz = y * vz - z * vy, z * vx - x * vz, x * vy - y * vx
+            if not sqrt(nx * nx + ny * ny + nz * nz) > 1e-14 * rn * vn:
+                return general(x, y, z, vx, vy, vz, m, theta_t, throttle)
+            rx, ry, rz = x / rn, y / rn, z / rn
+            bx, by, bz = vx / vn, vy / vn, vz / vn  # x_b
+            # horizontal = (r_hat x x_b) x r_hat
+            cx, cy, cz = ry * bz - rz * by, rz * bx - rx * bz, rx * by - ry * bx
+            hx, hy, hz = cy * rz - cz * ry, cz * rx - cx * rz, cx * ry - cy * rx
+            hn = sqrt(hx * hx + hy * hy + hz * hz)
+            if hn <= 1e-12:
+                return general(x, y, z, vx, vy, vz, m, theta_t, throttle)
+            hx, hy, hz = hx / hn, hy / hn, hz / hn
+            if m > m_burnout:
+                thrust = full_thrust * throttle
+            else:  # an RK4 stage past burnout sees the burnout mass (as :meth:`_forces`)
+                thrust, m = 0.0, m_burnout
+            fx = thrust * (cos_t * hx + sin_t * rx)
+            fy = thrust * (cos_t * hy + sin_t * ry)
+            fz = thrust * (cos_t * hz + sin_t * rz)
+            ex, ey, ez = vx - -omega * y, vy - omega * x, vz - 0.0  # V_e = V - Omega x r
+            h = rn - r_earth
+            if wind_speed != 0.0:  # relative to the air, which moves east (as :meth:`_forces`)
+                w = wind_speed_at(h, wind_speed, wind_altitude, wind_width) / hypot(x, y)
+                ex, ey = ex + w * y, ey - w * x
+            ve_n = sqrt(ex * ex + ey * ey + ez * ez)
+            if ve_n > 1e-9:
+                rho = rho0 * exp(beta * h)
+                if perturbed:
+                    rho *= density_factor(h, density_scale, density_wave1, density_wave2, density_wave_top)
+                q = 0.5 * rho * ve_n * ve_n
+                drag = q * drag_area  # Appendix C
+                # the Mach regime (1 and 5 are the thresholds): exactly as :meth:`_forces` decides it, with
+                # the speed of sound looked up only within 0.5 % of a threshold's speed range
+                if ve_n < _SURELY_SUBSONIC:
+                    cl = cl_subsonic
+                elif _SURELY_SUPERSONIC_LOW < ve_n < _SURELY_SUPERSONIC_HIGH:
+                    cl = cl_supersonic
+                elif ve_n > _SURELY_HYPERSONIC:
+                    cl = cl_hypersonic
+                else:
+                    mach = ve_n / speed_of_sound(h)
+                    cl = cl_subsonic if mach < 1.0 else cl_supersonic if mach < 5.0 else cl_hypersonic
+                lift = q * wing_area * lift_scale * cl
+                ex, ey, ez = ex / ve_n, ey / ve_n, ez / ve_n
+                up = rx * ex + ry * ey + rz * ez
+                lx, ly, lz = rx - up * ex, ry - up * ey, rz - up * ez
+                ln = sqrt(lx * lx + ly * ly + lz * lz)
+                if ln > 1e-12:
+                    lx, ly, lz = lx / ln, ly / ln, lz / ln
+                else:
+                    lx = ly = lz = 0.0
+                fx += -drag * ex + lift * lx
+                fy += -drag * ey + lift * ly
+                fz += -drag * ez + lift * lz
+            k = -mu / (rn * rn * rn)  # inverse-square gravity
+            return ((fx + m * (k * x)) / m, (fy + m * (k * y)) / m, (fz + m * (k * z)) / m, -thrust / exhaust_speed)
+
+        return acceleration
 
     def _acceleration_general(self, x: float, y: float, z: float, vx: float, vy: float, vz: float, m: float,
                               theta_t: float, throttle: float) -> tuple[float, float, float, float]:
