@@ -184,25 +184,23 @@ def _check_path(path: Path) -> Optional[str]:
 
 def cmd_validate(args: argparse.Namespace) -> int:
     """Exit 0 valid, 1 problems (listed on stdout, one a line), 2 unusable input (on stderr)."""
-    import orchestrator
-    from orchestrator.validation import examine
+    from orchestrator.validation import examine_open
 
     path = Path(args.path)
     bad = _check_path(path)
     if bad:
         print(f"error: {bad}", file=sys.stderr)
         return EXIT_USAGE
-    problems, readable = examine(path, system_file=args.system)
+    problems, readable, system = examine_open(path, system_file=args.system)  # loaded once (as orchestrator.load)
     if not readable:
         for problem in problems:
             print(f"error: {problem}", file=sys.stderr)
         return EXIT_USAGE
-    if not problems and path.suffix.lower() != ".fmu":
+    if system is not None:
         from orchestrator.ssp import master_choice
 
         from . import contract
 
-        system = orchestrator.load(path, args.system)
         try:
             problems, warnings = contract.findings(system)
             for w in warnings:

@@ -220,26 +220,40 @@ def examine(path: Any, probe: bool = True, system_file: Optional[str] = None) ->
     malformed XML, DOCTYPE, schema violation of the .ssd); the problems then say why.  ``probe``:
     also load and initialise every FMU binary (:func:`probe_binaries`) when the system is otherwise
     valid.  ``system_file``: the .ssd inside an archive or folder (default SystemStructure.ssd)."""
+    problems, readable, system = examine_open(path, probe, system_file)
+    if system is not None:
+        system.close()
+    return problems, readable
+
+
+def examine_open(path: Any, probe: bool = True, system_file: Optional[str] = None
+                 ) -> tuple[list[str], bool, Optional[System]]:
+    """:func:`examine`, and the system opened on the way when it has no problems (what
+    :func:`orchestrator.load` would return; the caller closes it), else None."""
     import zipfile
 
     path = Path(path)
     if path.suffix.lower() == ".fmu":
         if not path.is_file():
-            return [f"{path}: file not found"], False
+            return [f"{path}: file not found"], False, None
         if not zipfile.is_zipfile(path):
-            return [f"{path.name}: not a valid zip archive"], False
-        return validate_fmu_file(path), True
+            return [f"{path.name}: not a valid zip archive"], False, None
+        return validate_fmu_file(path), True, None
     try:
         system = open_system(path, system_file)
     except SspError as e:
-        return e.problems, False
+        return e.problems, False, None
     try:
         problems = check_system(system)
         if not problems and probe:
             problems = probe_binaries(system)
-        return problems, True
-    finally:
+    except BaseException:
         system.close()
+        raise
+    if problems:
+        system.close()
+        return problems, True, None
+    return problems, True, system
 
 
 def validate_path(path: Any, probe: bool = True, system_file: Optional[str] = None) -> list[str]:
