@@ -25,9 +25,15 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 from pathlib import Path
 from typing import Any, Optional, Sequence
+
+# numpy's OpenBLAS starts a thread per core at import (~50 ms CPU per process, docs/performance.md); the
+# CLI's array work is element-wise or on small matrices and its parallel work runs in processes, so one
+# BLAS thread (unless the user says otherwise); set before anything imports numpy
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 EXIT_OK, EXIT_FAILED, EXIT_USAGE, EXIT_INTERRUPTED, EXIT_TERMINATED = 0, 1, 2, 130, 143
 EXIT_NO_ORBIT = 3  # ``run --require-orbit``: the simulation completed, the orbit was missed
