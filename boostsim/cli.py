@@ -50,7 +50,8 @@ class _VersionAction(argparse.Action):
                          help="show program's version number and exit", **kwargs)
 
     def __call__(self, parser: argparse.ArgumentParser, *args: Any) -> None:
-        parser.exit(message=f"boostsim {_version()}\n")
+        print(f"boostsim {_version()}")  # on stdout, as argparse's own version action
+        parser.exit()
 
 
 class _Parser(argparse.ArgumentParser):
