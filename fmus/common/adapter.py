@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import functools
 import math
+from math import isfinite
 from dataclasses import dataclass
 from typing import Any, Callable, Optional
 from xml.etree.ElementTree import Element, SubElement
@@ -106,6 +107,36 @@ class FmuAdapter(Fmi2Slave):
 
     # -- guarded value access -------------------------------------------------------------
     def _set_real(self, vrs: list[int], values: list[float]) -> None:
+        """Every value checked (finite, in range: :meth:`check_finite`, :meth:`check_range`), then set.
+
+        The setters and checks of the Real variables are looked up once (a master sets the inputs every
+        step); anything unusual (a value reference that is not a Real, a value that is not a number, a
+        value the checks refuse) takes the general path, which names the problem."""
+        cached = self.__dict__.get("_real_setters")
+        if cached is None or cached[1] != len(self.vars):  # (re)built when variables were registered
+            cached = self._real_setters = ({vr: (var.setter, self._bounds(var)) for vr, var in self.vars.items()
+                                            if isinstance(var, Real)}, len(self.vars))
+        plan = cached[0]
+        try:
+            items = [plan[vr] for vr in vrs]
+            ok = all(bounds is None or (isfinite(value) and (bounds[0] is None or not value < bounds[0])
+                                        and (bounds[1] is None or not value > bounds[1]))
+                     for (_, bounds), value in zip(items, values))
+        except (KeyError, TypeError):
+            ok = False
+        if not ok or len(items) != len(values):
+            return self._set_real_checked(vrs, values)
+        for (setter, _), value in zip(items, values):
+            setter(value)
+
+    def _bounds(self, var: Any) -> Optional[tuple[Optional[float], Optional[float]]]:
+        """(min, max) a set value of ``var`` is checked against (None: not checked, not an input/parameter)."""
+        if var.causality not in (Fmi2Causality.input, Fmi2Causality.parameter):
+            return None
+        spec = self._specs.get(var.name)
+        return (None, None) if spec is None else (spec.minimum, spec.maximum)
+
+    def _set_real_checked(self, vrs: list[int], values: list[float]) -> None:
         for vr, value in zip(vrs, values):
             var = self.vars[vr]
             if isinstance(var, Real) and var.causality in (Fmi2Causality.input, Fmi2Causality.parameter):
