@@ -7,7 +7,8 @@ For each system (default: build/BoostAscent.ssp and build/BoostAscent-CGuidance.
 * **whole process**: ``boostsim validate SSP`` and ``boostsim run SSP --no-progress --out TMP`` as
   subprocesses, ``--repeat`` times: the median wall time and CPU time (user + system of the
   process and its children, from ``getrusage``). CPU time is what the machine's other load
-  disturbs least;
+  disturbs least. Of the run: the co-simulation's own wall (``wall_s`` of summary.json) and the
+  rest of the process (start-up, checks, loading, starting the simulation process, summary);
 * **breakdown**, in this process, ``--repeat`` times (medians): start-up (a subprocess importing
   what ``boostsim run`` imports before it flies, minus a bare interpreter), load (extract, parse,
   validate the .ssp), instantiate + initialise (includes the first guidance plan), the stepping
@@ -57,8 +58,10 @@ def timed_process(cmd: list[str], **kwargs) -> tuple[float, float, subprocess.Co
     return wall, cpu, done
 
 
-def whole_process(boostsim: str, ssp: Path, repeat: int) -> tuple[list[float], list[float]]:
-    walls, cpus = [], []
+def whole_process(boostsim: str, ssp: Path, repeat: int) -> tuple[list[float], list[float], list[float]]:
+    """Walls, CPU times and the co-simulation's own wall (summary.json ``wall_s``: instantiate,
+    initialise, loop, results file) of ``repeat`` ``boostsim run`` processes."""
+    walls, cpus, cosims = [], [], []
     for _ in range(repeat):
         out = Path(tempfile.mkdtemp(prefix="bench_mission_"))
         try:
@@ -67,9 +70,10 @@ def whole_process(boostsim: str, ssp: Path, repeat: int) -> tuple[list[float], l
                 raise SystemExit(f"boostsim run {ssp} failed ({done.returncode}):\n{done.stderr}")
             walls.append(wall)
             cpus.append(cpu)
+            cosims.append(float(json.loads((out / "summary.json").read_text())["wall_s"]))
         finally:
             shutil.rmtree(out, ignore_errors=True)
-    return walls, cpus
+    return walls, cpus, cosims
 
 
 def startup(repeat: int) -> tuple[float, float]:
@@ -197,10 +201,14 @@ def main(argv: list[str] | None = None) -> int:
             raise SystemExit(f"boostsim validate {ssp} failed:\n{checks[0][2].stdout}{checks[0][2].stderr}")
         print(f"\n{ssp.name}: whole process `boostsim validate {ssp.name}`: wall median "
               f"{statistics.median(c[0] for c in checks):.3f} s, CPU median {statistics.median(c[1] for c in checks):.3f} s")
-        walls, cpus = whole_process(args.boostsim, ssp, args.repeat)
+        walls, cpus, cosims = whole_process(args.boostsim, ssp, args.repeat)
         print(f"{ssp.name}: whole process `boostsim run {ssp.name} --no-progress`: wall median "
               f"{statistics.median(walls):.3f} s (min {min(walls):.3f}, max {max(walls):.3f}), "
               f"CPU median {statistics.median(cpus):.3f} s")
+        rest = statistics.median(w - c for w, c in zip(walls, cosims))
+        print(f"  of it: the co-simulation (summary wall_s: instantiate, initialise, loop, results file) "
+              f"{statistics.median(cosims):.3f} s; the rest (start-up, checks, loading, the child process, "
+              f"summary, table) {rest:.3f} s")
         parts = breakdown(ssp, args.repeat)
         print(f"  in-process breakdown (wall, medians of {args.repeat}); start-up to the first step "
               f"{su_wall + parts['load'] + parts['init']:.3f} s (start-up + load + init):")
