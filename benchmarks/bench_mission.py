@@ -8,7 +8,8 @@ For each system (default: build/BoostAscent.ssp and build/BoostAscent-CGuidance.
   subprocesses, ``--repeat`` times: the median wall time and CPU time (user + system of the
   process and its children, from ``getrusage``). CPU time is what the machine's other load
   disturbs least. Of the run: the co-simulation's own wall (``wall_s`` of summary.json) and the
-  rest of the process (start-up, checks, loading, starting the simulation process, summary);
+  rest of the process (start-up, checks, loading, starting the simulation process, summary); and a
+  one-step run (``--stop-time 0.1``) as a whole process: start-up to the first step as a user sees it;
 * **breakdown**, in this process, ``--repeat`` times (medians): start-up (a subprocess importing
   what ``boostsim run`` imports before it flies, minus a bare interpreter), load (extract, parse,
   validate the .ssp), instantiate + initialise (includes the first guidance plan), the stepping
@@ -74,6 +75,22 @@ def whole_process(boostsim: str, ssp: Path, repeat: int) -> tuple[list[float], l
         finally:
             shutil.rmtree(out, ignore_errors=True)
     return walls, cpus, cosims
+
+
+def one_step(boostsim: str, ssp: Path, repeat: int) -> list[tuple[float, float]]:
+    """(wall, CPU) of ``repeat`` one-step ``boostsim run`` processes (``--stop-time 0.1``)."""
+    timings = []
+    for _ in range(repeat):
+        out = Path(tempfile.mkdtemp(prefix="bench_mission_"))
+        try:
+            wall, cpu, done = timed_process([boostsim, "run", str(ssp), "--no-progress", "--stop-time", "0.1",
+                                             "--out", str(out)])
+            if done.returncode != 0:
+                raise SystemExit(f"boostsim run {ssp} --stop-time 0.1 failed ({done.returncode}):\n{done.stderr}")
+            timings.append((wall, cpu))
+        finally:
+            shutil.rmtree(out, ignore_errors=True)
+    return timings
 
 
 def startup(repeat: int) -> tuple[float, float]:
@@ -205,6 +222,10 @@ def main(argv: list[str] | None = None) -> int:
         print(f"{ssp.name}: whole process `boostsim run {ssp.name} --no-progress`: wall median "
               f"{statistics.median(walls):.3f} s (min {min(walls):.3f}, max {max(walls):.3f}), "
               f"CPU median {statistics.median(cpus):.3f} s")
+        first = one_step(args.boostsim, ssp, args.repeat)
+        print(f"{ssp.name}: whole process of a one-step run (`--stop-time 0.1`: start-up to the first step, "
+              f"the step, summary): wall median {statistics.median(f[0] for f in first):.3f} s, CPU median "
+              f"{statistics.median(f[1] for f in first):.3f} s")
         rest = statistics.median(w - c for w, c in zip(walls, cosims))
         print(f"  of it: the co-simulation (summary wall_s: instantiate, initialise, loop, results file) "
               f"{statistics.median(cosims):.3f} s; the rest (start-up, checks, loading, the child process, "
