@@ -213,7 +213,7 @@ def with_ssv_value(ssp: Path, dest: Path, ssv: str, parameter: str, value: str) 
 
 # -- the plain C host ------------------------------------------------------------------------------
 def connections_text(info: SystemInfo) -> str:
-    lines = ["# BoostAscent's connections (ssp/BoostAscent.ssd) for tests/chost/host.c: SRC DST as",
+    lines = ["# BoostAscent's connections (ssp/BoostAscent.ssd) for tests/support/hosts/host.c: SRC DST as",
              "# NAME.<r|i|b><valueReference>, instances named --fmu Vehicle ... --fmu Guidance ...",
              "# (python tests/support/third_party.py connections BUILD_DIR)"]
     for a, ac, b, bc in info.connections:
