@@ -216,8 +216,7 @@ class Slave:
                            base + _CODE[f"{pre}Set{t}"])
                           for t, p in self.inputs.items() if p.n)
         self._step_code = base + _CODE[f"{pre}DoStep"]
-        self._step = getattr(self.fmu, f"{pre}DoStep")
-        self._step_direct = self._direct(f"{pre}DoStep")
+        self._step = self._direct(f"{pre}DoStep")
 
     def _direct(self, function: str) -> Callable[..., int]:
         """The FMI function as loaded from the binary (ctypes, returning the status; fmpy's wrapper adds a
@@ -297,8 +296,8 @@ class Slave:
         trace[1] = t
         t0 = _perf()
         try:
-            status = self._step_direct(self.fmu.component, t, h, 1)
-            if status > FMI2_WARNING:
+            status = self._step(self.fmu.component, t, h, 1)
+            if status and status > FMI2_WARNING:  # (a wrapper that raises may return None)
                 raise _status_error("fmi2DoStep", status)
         except Exception as e:
             if getattr(e, "status", None) != FMI2_DISCARD:

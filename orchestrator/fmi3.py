@@ -128,6 +128,7 @@ class Fmi3Slave(Slave):
 
     def prepare(self) -> None:
         super().prepare()
+        self._step = getattr(self.fmu, "fmi3DoStep")  # fmpy's: raises on fmi3Discard (see do_step)
         self._event, self._terminate, self._early = ctypes.c_bool(), ctypes.c_bool(), ctypes.c_bool()
         self._last = ctypes.c_double()
         self._refs = (ctypes.byref(self._event), ctypes.byref(self._terminate), ctypes.byref(self._early),
