@@ -94,11 +94,13 @@ def _run_forked(function: Any, job: dict, stderr_path: Optional[Path], stdout_pa
         fd = os.open(os.devnull, os.O_RDONLY)
         os.dup2(fd, 0)
         os.close(fd)
-        for path, target in ((stdout_path, 1), (stderr_path, 2)):
+        for path, target, name in ((stdout_path, 1, "stdout"), (stderr_path, 2, "stderr")):
             if path is not None:
                 fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o644)
                 os.dup2(fd, target)
                 os.close(fd)
+                # Python's stream too (this process's may be something else, e.g. a test's capture)
+                setattr(sys, name, open(target, "w", buffering=1, errors="backslashreplace", closefd=False))
         import faulthandler
 
         if faulthandler.is_enabled():  # (e.g. under pytest) its dump goes to the child's stderr too
