@@ -20,7 +20,7 @@ Two vehicles are benchmarked (``--vehicle``):
 
 - ``0ffa4e1``: :data:`VEHICLE_0FFA4E1` with :func:`settings_0ffa4e1`, the vehicle and guidance
   settings of commit 0ffa4e1 pinned by keyword (the re-plan equivalence test,
-  tests/test_replan_speed.py, compares its optima with that commit's), from the fixed states
+  tests/guidance/test_replan_speed.py, compares its optima with that commit's), from the fixed states
   :data:`FIXED_STATES` (taken from a paper-mode closed-loop flight of that vehicle); ``--fly`` takes
   them instead from a fresh closed-loop flight of the plain-Python Vehicle + GuidanceComputer
   (paper mode, 0.1 s steps);
