@@ -165,3 +165,26 @@ def test_coarse_march_on_the_levels_it_reads_equals_all_levels() -> None:
         cold = payload.evaluate(prof, MODEL, MODEL.m0, targets)
         assert warm.J == pytest.approx(cold.J, rel=1e-9)
         np.testing.assert_allclose(warm.mass, cold.mass, rtol=1e-9)
+
+
+@pytest.mark.parametrize("with_hpp", [False, True])
+def test_newton_kernel_is_the_balance(with_hpp: bool) -> None:
+    """The Newton kernel (Vdot-independent terms precomputed, Eqs. 13-16 rewritten with
+    V_0 s / V_e and u / V_e for the relative angle) gives Eq. (13)'s residual of _balance_at, and
+    its slope equals central differences of that residual."""
+    prof, ev = _launch_evaluation()
+    v, h, hp = ev.v, ev.h, prof.dh(ev.v)
+    hpp = prof.d2h(v) if with_hpp else None
+    air = flight_model._air(MODEL, v, h)
+    thrust = np.full(v.shape, MODEL.thrust)
+    kernel = flight_model._Newton(MODEL, air, v, hp, ev.mass, thrust, hpp)
+    for a in (0.7 * MODEL.thrust / ev.mass, ev.vdot, np.full(v.shape, 1e-3)):
+        r, dr = kernel.residual(a)
+        rhs = flight_model._balance_at(MODEL, air, v, hp, ev.mass, thrust, a, hpp).rhs
+        np.testing.assert_allclose(r, rhs - a, rtol=1e-12, atol=1e-9)
+        e = 1e-6 * np.maximum(a, 1.0)
+        up, down = kernel.residual(a + e, slope=False)[0], kernel.residual(a - e, slope=False)[0]
+        b = flight_model._balance_at(MODEL, air, v, hp, ev.mass, thrust, a, hpp)
+        ok = b.feasible & (np.abs(b.sin_rel) < 0.999)
+        assert ok.sum() > 0.5 * v.size
+        np.testing.assert_allclose(dr[ok], ((up - down) / (2 * e))[ok], rtol=1e-5, atol=1e-8)
