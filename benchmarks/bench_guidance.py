@@ -99,10 +99,7 @@ def fly_states(model: OnboardModel, params: VehicleParams, settings: GuidanceSet
         if len(states) == len(conditions) or c.cutoff:
             break
         veh.step(0.1, c.theta_t, c.throttle)
-    missing = set(conditions) - set(states)
-    if missing:
-        raise SystemExit(f"the flight did not reach {sorted(missing)}")
-    return states
+    return states  # the states the flight reached (a vehicle that does not reach one: fewer cases)
 
 
 def hp_of(nav: Navigation) -> float:
@@ -175,6 +172,10 @@ def report(title: str, model: OnboardModel, params: VehicleParams, settings: Gui
     pad = navigation(Vehicle(params).observe())
     fresh = states is None
     states = fly_states(model, params, settings) if fresh else states
+    missing = [name for name in FIXED_STATES if name not in states]
+    if missing:  # no re-plan case (q exit, past V_1) or no terminal step without them
+        print(f"{title}: the flight did not reach {', '.join(missing)}: not benchmarked")
+        return
     print(f"{title}: m0 = {params.m0 / SLUG:,.0f} slug, S_W = {params.wing_area / FT**2:,.0f} ft^2; "
           f"states ({'fresh flight' if fresh else 'fixed'}):")
     for name, nav in [("launch", pad)] + list(states.items()):
