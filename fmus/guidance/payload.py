@@ -292,8 +292,10 @@ def _coarse_march(model: OnboardModel, grid: _Grid, hp: np.ndarray, air: _Air, l
 @dataclass
 class Replan:
     """What one re-plan's evaluations share: the profiles evaluated (the optimisers revisit
-    some, e.g. their start) and the last solutions on the velocity grid, which start the
-    Newton iterations of the next evaluation (nearby profiles, the same grid within a re-plan).
+    some, e.g. their start), what does not change within a re-plan (the velocity grid and the
+    spline basis on it, the coarse mass levels) and the last solutions on the grid, which start
+    the Newton iterations of the next evaluation (nearby profiles) and, for the coarse march, say
+    which levels it will read.
 
     Warm starts change a solution only within the solver's tolerance (1e-9 relative)."""
 
