@@ -15,8 +15,9 @@ numpy for the table module):
 1. the variables (:func:`variables`) -- the guidance interface of ``fmus/guidance/guidance_fmu.py``
    (inputs h, V_i, gamma_i, V_e, gamma_e, m, q, h_dot, V_i_dot; outputs theta_T, throttle,
    cutoff, phase, h_des, hp_des, plus hp and delta_theta), the law's parameters (same names as
-   the Python guidance: v_final, h_star, k1, k2, theta_min, theta_max) and the table parameters
-   ``table_n``, ``table_{x,theta,throttle,h,hp}_k`` whose start values are the table of
+   the Python guidance: v_final, h_star, k1, k2, theta_min, theta_max, theta_rate_max,
+   slope_from_model) and the table parameters ``table_n``, ``table_{x,theta,throttle,h,hp,vdot}_k``
+   whose start values are the table of
    ``ssp/guidance_c_table.ssv`` (or ``table=``);
 2. ``modelDescription.xml`` from them (units and display units of :mod:`fmus.common.units`), with a
    GUID that is a hash of its content, and ``gc_model.h`` (value references, names, start values,
@@ -111,6 +112,12 @@ PARAMETERS = (
     ("k2", "rad/s", None, -0.175, "PD gain K2 on the slope error h' - h'_table(V_i) (h' in s), Eq. (26)"),
     ("theta_min", "rad", "deg", -11.5 * DEG, "Lower gimbal limit"),
     ("theta_max", "rad", "deg", 74.5 * DEG, "Upper gimbal limit"),
+    ("theta_rate_max", "rad/s", "deg/s", 10.0 * DEG, "Largest rate of the theta_T command (0 = unbounded, the paper)"),
+)
+#: Boolean law parameters: (name, start, description)
+BOOLEAN_PARAMETERS = (
+    ("slope_from_model", True, "Eq. (26) slope h' = h_dot / V_dot with V_dot the table's vdot_table(V_i), the "
+                               "nominal's acceleration (false: h_dot / measured V_i_dot, the paper)"),
 )
 
 #: Real outputs
@@ -121,7 +128,8 @@ OUTPUTS = (
                             "0 after cutoff"),
     ("h_des", "m", "ft", "Reference altitude h_table(V_i) at the current V_i"),
     ("hp_des", "s", None, "Reference slope h'_table(V_i) = dh/dV_i at the current V_i"),
-    ("hp", "s", None, "Measured slope h' = h_dot / V_i_dot (0 when V_i_dot <= 1e-6 m/s2)"),
+    ("hp", "s", None, "Slope h' of Eq. (26): h_dot / vdot_table(V_i) (slope_from_model) or h_dot / V_i_dot "
+                      "(0 when the divisor is <= 1e-6 m/s2)"),
     ("delta_theta", "rad", "deg", "Eq. (26) correction K1 (h - h_des) + K2 (h' - hp_des) before clamping "
                                   "(0 outside the terminal phase)"),
 )
@@ -152,7 +160,7 @@ def _table_defaults(table: Union[None, PathLike, Mapping[str, float]]) -> dict[s
 RANGES: dict[str, tuple[Optional[float], Optional[float]]] = {
     "V_i": (0.0, None), "V_e": (0.0, None), "m": (0.0, None), "q": (0.0, None),
     "gamma_i": (-math.pi / 2, math.pi / 2), "gamma_e": (-math.pi / 2, math.pi / 2),
-    "v_final": (0.0, None), "h_star": (0.0, None),
+    "v_final": (0.0, None), "h_star": (0.0, None), "theta_rate_max": (0.0, None),
     "theta_min": (-math.pi / 2, math.pi / 2), "theta_max": (-math.pi / 2, math.pi / 2),
 }
 
@@ -163,10 +171,11 @@ def variables(table: Union[None, PathLike, Mapping[str, float]] = None) -> list[
     none = (None, None)
     out = [Var(n, "Real", "input", d, u, du, 0.0, *RANGES.get(n, none)) for n, u, du, d in INPUTS]
     out += [Var(n, "Real", "parameter", d, u, du, s, *RANGES.get(n, none)) for n, u, du, s, d in PARAMETERS]
+    out += [Var(n, "Boolean", "parameter", d, start=s) for n, s, d in BOOLEAN_PARAMETERS]
     out.append(Var("table_n", "Integer", "parameter", f"Number of table knots in use (2..{TABLE_SIZE}); "
                    "knots beyond are ignored", start=int(t["table_n"]), minimum=2, maximum=TABLE_SIZE))
     units = {"x": ("m/s", "ft/s"), "theta": ("rad", "deg"), "throttle": ("1", None), "h": ("m", "ft"),
-             "hp": ("s", None)}
+             "hp": ("s", None), "vdot": ("m/s2", "ft/s2")}
     for curve, (prefix, _, _, desc, _) in CURVES.items():
         unit, disp = units[curve]
         lim = (0.0, 1.0) if curve == "throttle" else (None, None)

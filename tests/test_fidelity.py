@@ -27,12 +27,10 @@ from fmus.vehicle.dynamics import VehicleParams
 REPO = Path(__file__).resolve().parents[1]
 CASES, _ = regress.load_cases(REPO / "regression" / "cases.toml")
 RATE_LIMIT = VehicleParams().tvc_rate_limit
-#: GuidanceC.fmu flies a piecewise-linear table (ssp/guidance_c_table.ssv) made from the nominal of
-#: before issue 10, chattering included, and has no re-plan output: its command reverses 4 times in
-#: 2 s where the knots follow that nominal's transient at 130.4 s (the actuator bounds the achieved
-#: angle all the same). A table made from today's nominal is no better: its terminal Eq. (26) with
-#: the measured h' then chatters (13 reversals), docs/guidance.md "Command smoothness". Known bound:
-REVERSALS_ALLOWED = {"c_guidance": 4, "c_guidance3": 4}  # c_guidance3: the same law in FMI 3.0
+#: GuidanceC/GuidanceC3 (a table in V_i plus Eq. 26) meet the same bound as the Python guidance: the slope
+#: of Eq. (26) from the table's V_dot and the same command rate bound (with the paper's law, a table made
+#: from the nominal reverses 13 times in 2 s after terminal entry: test_paper_law_chatters_* below).
+REVERSALS_ALLOWED = 2
 
 
 def fly(case: regress.Case, extra: tuple[str, ...] = ()):
@@ -69,8 +67,7 @@ def test_orbit_smooth_command_and_achieved_rate_within_limit(flights, name):
     theta = np.asarray(result.signals["Guidance.theta_T"])[:end]
     switches = mission.mode_switch_times(t[:end], {k: np.asarray(v)[:end] for k, v in result.signals.items()})
     reversals, where = mission.command_reversals(t[:end], theta, switches)
-    allowed = REVERSALS_ALLOWED.get(name, 2)
-    assert reversals <= allowed, f"{reversals} reversals of the theta_T command in 2 s from t = {where:.1f} s"
+    assert reversals <= REVERSALS_ALLOWED, f"{reversals} reversals of the theta_T command in 2 s from t = {where:.1f} s"
     rate = np.abs(np.asarray(result.signals["Vehicle.theta_T_rate"]))
     assert rate.max() <= RATE_LIMIT * (1 + 1e-12), rate.max() / DEG
     # from t = h on: the t = 0 row shows the input's start value, before the first command arrives
@@ -79,12 +76,14 @@ def test_orbit_smooth_command_and_achieved_rate_within_limit(flights, name):
     assert summary["theta_rate_achieved_max_dps"] <= RATE_LIMIT / DEG * (1 + 1e-12)
 
 
-def test_paper_law_chatters_and_the_actuator_still_bounds_it():
-    """The paper's law (measured h', no rate bound) is the counter-example the test above excludes."""
-    nominal = next(c for c in CASES if c.name == "nominal")
-    result, summary = fly(nominal, ("Guidance.slope_from_model=false", "Guidance.theta_rate_max=0"))
-    assert summary["theta_reversals_max"] > 5  # 8 with the calibrated defaults (20 with the ideal actuator)
-    assert summary["theta_rate_cmd_max_dps"] > 100.0
+@pytest.mark.parametrize("name, rate_above_dps", [("nominal", 100.0), ("c_guidance", 15.0)])
+def test_paper_law_chatters_and_the_actuator_still_bounds_it(name, rate_above_dps):
+    """The paper's law (measured h', no rate bound) is the counter-example the test above excludes,
+    in the Python and in the C guidance."""
+    case = next(c for c in CASES if c.name == name)
+    result, summary = fly(case, ("Guidance.slope_from_model=false", "Guidance.theta_rate_max=0"))
+    assert summary["theta_reversals_max"] > 5
+    assert summary["theta_rate_cmd_max_dps"] > rate_above_dps
     assert summary["theta_rate_achieved_max_dps"] <= RATE_LIMIT / DEG * (1 + 1e-12)
 
 

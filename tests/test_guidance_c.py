@@ -121,7 +121,7 @@ class Slave:
 def table_arrays(params: dict[str, float | int]):
     n = int(params["table_n"])
     return [np.array([params[f"{prefix}_{k}"] for k in range(n)])
-            for prefix in ("table_x", "table_theta", "table_throttle", "table_h", "table_hp")]
+            for prefix in ("table_x", "table_theta", "table_throttle", "table_h", "table_hp", "table_vdot")]
 
 
 # ---------------------------------------------------------------------------------------------
@@ -200,8 +200,8 @@ def test_all_fmi2_functions_exported(fmu, tmp_path):
 # ---------------------------------------------------------------------------------------------
 def test_simulate_standalone_constant_inputs(fmu):
     params = ssv_parameters(SSV)
-    x, theta, throttle, h_tab, hp_tab = table_arrays(params)
-    out = ["theta_T", "throttle", "cutoff", "phase", "h_des", "hp_des", "delta_theta"]
+    x, theta, throttle, h_tab, hp_tab, vdot_tab = table_arrays(params)
+    out = ["theta_T", "throttle", "cutoff", "phase", "h_des", "hp_des", "hp", "delta_theta"]
 
     # initial phase: the open-loop table
     v = 900.0
@@ -212,21 +212,61 @@ def test_simulate_standalone_constant_inputs(fmu):
     assert np.all(res["phase"] == 1) and not res["cutoff"].any()
     assert np.allclose(res["h_des"], np.interp(v, x, h_tab)) and np.allclose(res["hp_des"], np.interp(v, x, hp_tab))
 
-    # terminal phase: Eq. (26) about the table, clamped, full throttle
+    # terminal phase: Eq. (26) about the table, clamped, full throttle; the slope h' = h_dot / V_dot with
+    # V_dot the table's (default) or the measured V_i_dot (slope_from_model = false, the paper)
     v, h, h_dot, v_dot = 4000.0, 97_000.0, 900.0, 60.0
-    res = simulate_fmu(str(fmu), stop_time=2.0, output_interval=0.1, output=out,
-                       start_values={"V_i": v, "h": h, "h_dot": h_dot, "V_i_dot": v_dot})
     k1, k2 = -5e-5 / FT, -0.175
-    dtheta = k1 * (h - np.interp(v, x, h_tab)) + k2 * (h_dot / v_dot - np.interp(v, x, hp_tab))
-    expect = min(74.5 * DEG, max(-11.5 * DEG, np.interp(v, x, theta) + dtheta))
-    assert np.all(res["phase"] == 3) and np.all(res["throttle"] == 1.0)
-    assert np.allclose(res["theta_T"], expect, rtol=0, atol=1e-12)
-    assert np.allclose(res["delta_theta"], dtheta, rtol=0, atol=1e-12)
+    for from_model, divisor in ((True, np.interp(v, x, vdot_tab)), (False, v_dot)):
+        res = simulate_fmu(str(fmu), stop_time=2.0, output_interval=0.1, output=out,
+                           start_values={"V_i": v, "h": h, "h_dot": h_dot, "V_i_dot": v_dot,
+                                         "slope_from_model": from_model})
+        dtheta = k1 * (h - np.interp(v, x, h_tab)) + k2 * (h_dot / divisor - np.interp(v, x, hp_tab))
+        expect = min(74.5 * DEG, max(-11.5 * DEG, np.interp(v, x, theta) + dtheta))
+        assert np.all(res["phase"] == 3) and np.all(res["throttle"] == 1.0)
+        assert np.allclose(res["hp"], h_dot / divisor, rtol=1e-15, atol=0), from_model
+        assert np.allclose(res["theta_T"], expect, rtol=0, atol=1e-12), from_model
+        assert np.allclose(res["delta_theta"], dtheta, rtol=0, atol=1e-12), from_model
+    assert 20.0 < np.interp(v, x, vdot_tab) < 200.0  # the nominal's acceleration there, m/s^2 (not the 60 input)
 
     # cutoff: V_i >= V_f = 26,000 ft/s
     res = simulate_fmu(str(fmu), stop_time=1.0, output_interval=0.1, output=out,
                        start_values={"V_i": 26_000.0 * FT + 0.01, "h": 121_000.0})
     assert res["cutoff"].all() and np.all(res["throttle"] == 0.0) and np.all(res["phase"] == 4)
+
+
+def test_command_rate_is_bounded(fmu):
+    """theta_T moves from its last value by at most theta_rate_max x (t - t_last); the first command
+    after initialisation is free; theta_rate_max = 0 is the paper's unbounded law."""
+    params = ssv_parameters(SSV)
+    x, theta, *_ = table_arrays(params)
+    rate = 10.0 * DEG  # the default, the Vehicle's thrust-vector actuator limit
+    v0, v1 = 1000.0, 2600.0  # two table points where the open-loop command differs by more than 1 deg
+    th0, th1 = np.interp(v0, x, theta), np.interp(v1, x, theta)
+    assert abs(th1 - th0) > 1.0 * DEG
+    for bound in (rate, 0.0):
+        g = Slave(fmu, "rate")
+        try:
+            g.init({"V_i": v0, "h": 15_000.0, "theta_rate_max": bound})
+            g.s.exitInitializationMode()
+            first = g.real("theta_T")[0]
+            assert first == pytest.approx(th0, rel=0, abs=1e-15)  # first command: the table value at once
+            g.s.doStep(0.0, 0.1)
+            assert g.real("theta_T") == [first]  # same time, same input
+            g.set_real(V_i=v1)
+            got = []
+            for k in range(1, 40):
+                g.s.doStep(round(0.1 * k, 10), 0.1)
+                got.append(g.real("theta_T")[0])
+            if bound == 0.0:
+                assert got == pytest.approx([th1] * len(got), rel=0, abs=1e-15)
+            else:
+                step = np.diff(np.concatenate([[first], got]))
+                assert np.all(np.abs(step) <= rate * 0.1 * (1 + 1e-12))
+                n = int(abs(th1 - th0) // (rate * 0.1))
+                assert np.allclose(step[:n], np.sign(th1 - th0) * rate * 0.1, rtol=1e-9, atol=0)
+                assert got[-5:] == pytest.approx([th1] * 5, rel=0, abs=1e-15)  # reached and held
+        finally:
+            g.close()
 
 
 def test_nan_input_is_an_error_naming_it(fmu):
@@ -356,7 +396,7 @@ def test_make_table_accepts_both_formats(tmp_path):
     a = mt.make_table(tmp_path / "py.csv")
     b = mt.make_table(tmp_path / "results.csv")
     assert a.n == b.n == TABLE_SIZE
-    for name in ("x", "theta", "throttle", "h", "hp"):  # the same once the orchestrator's lag is undone
+    for name in ("x", "theta", "throttle", "h", "hp", "vdot"):  # the same once the orchestrator's lag is undone
         assert np.array_equal(getattr(a, name), getattr(b, name)), name
     assert (a.stats["command_lag"], b.stats["command_lag"]) == (0, 1)
     c = mt.make_table(tmp_path / "results.csv", command_lag=0)

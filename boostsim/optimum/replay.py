@@ -71,7 +71,7 @@ def table_for(sol: Solution, knots: int = 64):
         stats[f"{name}_max_window_err"] = float(np.max(np.abs(c[w:] - c[:-w]) / w))
     source = (f"boostsim optimum ({sol.intervals} intervals, alpha {math.degrees(sol.model.alpha):g} deg, "
               f"m/m0 {sol.payload_ratio:.6f})")
-    return make_table.Table(v[idx], u[idx, 0], u[idx, 1], h[idx], hp[idx], source=source, stats=stats)
+    return make_table.Table(v[idx], u[idx, 0], u[idx, 1], h[idx], hp[idx], xdot[idx, 1], source=source, stats=stats)
 
 
 def overrides_for(sol: Solution, table, ideal_actuator: bool = True) -> dict[str, Any]:
@@ -83,7 +83,7 @@ def overrides_for(sol: Solution, table, ideal_actuator: bool = True) -> dict[str
     values: dict[str, Any] = {f"Guidance.{k}": v for k, v in table.parameters().items()}
     if ideal_actuator:
         values["Vehicle.tvc_ideal"] = True
-    values.update({"Guidance.k1": 0.0, "Guidance.k2": 0.0, "Guidance.h_star": 1.0e9,
+    values.update({"Guidance.k1": 0.0, "Guidance.k2": 0.0, "Guidance.h_star": 1.0e9, "Guidance.theta_rate_max": 0.0,
                    "Guidance.v_final": sol.mission.v_final, "Guidance.theta_min": sol.mission.theta_min,
                    "Guidance.theta_max": sol.mission.theta_max, "Vehicle.alpha": sol.model.alpha})
     return values

@@ -374,14 +374,14 @@ GC_EXPORT fmi2Status fmi2SetBoolean(fmi2Component c, const fmi2ValueReference vr
                                     const fmi2Boolean value[]) {
     size_t j;
     CHECK_INSTANCE(c, "fmi2SetBoolean");
-    (void)value;
     if (nvr == 0) return fmi2OK;
-    if (vr == NULL) return GC_ERROR(m, "fmi2SetBoolean: NULL array");
+    if (vr == NULL || value == NULL) return GC_ERROR(m, "fmi2SetBoolean: NULL array");
     for (j = 0; j < nvr; j++) {
         if (!gc_name_vr_ok(m, "fmi2SetBoolean", "Boolean", vr[j], GC_NB)) return fmi2Error;
         if (!gc_settable(m, "fmi2SetBoolean", GC_BOOLEAN_NAMES[vr[j]], GC_BOOLEAN_CAUSALITY[vr[j]])) return fmi2Error;
     }
-    return fmi2OK; /* not reached: the only Boolean (cutoff) is an output */
+    for (j = 0; j < nvr; j++) m->s.b[vr[j]] = value[j] ? 1 : 0;
+    return fmi2OK;
 }
 
 GC_EXPORT fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,

@@ -320,7 +320,8 @@ fmi3Status fmi3SetBoolean(fmi3Instance instance, const fmi3ValueReference valueR
         if (k < 0) return fmi3Error;
         if (!gc3_settable(m, "fmi3SetBoolean", GC_BOOLEAN_NAMES[k], GC_BOOLEAN_CAUSALITY[k])) return fmi3Error;
     }
-    return fmi3OK; /* not reached: the only Boolean (cutoff) is an output */
+    for (j = 0; j < nValueReferences; j++) m->s.b[valueReferences[j] - VR_BOOL0] = values[j] ? 1 : 0;
+    return fmi3OK;
 }
 
 /* types GuidanceC3 has no variables of */

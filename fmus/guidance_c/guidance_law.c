@@ -4,8 +4,12 @@
  *   initial phase (1):  theta_T = theta_tab(V_i), throttle = throttle_tab(V_i)
  *   terminal phase (3, latched once h >= h_star):
  *                       theta_T = theta_tab(V_i) + K1 (h - h_tab(V_i)) + K2 (h' - hp_tab(V_i)),
- *                       h' = h_dot / V_i_dot (0 if V_i_dot <= 1e-6), throttle = 1
- *   theta_T clamped to [theta_min, theta_max];
+ *                       h' = h_dot / vdot_tab(V_i) (slope_from_model, the default: the V_dot the table was
+ *                       flown with, which does not depend on the last command) or h_dot / V_i_dot (the
+ *                       paper: measured, a one-step loop through K2); 0 if the divisor is <= 1e-6;
+ *                       throttle = 1
+ *   theta_T clamped to [theta_min, theta_max], then moved from the last command by at most
+ *   theta_rate_max (t - t_last) (0 = unbounded, the paper; the first command after a reset is free);
  *   cutoff (4, latched once V_i >= v_final): throttle = 0, cutoff = true, theta_T held.
  * The tables are linear in V_i over knots table_x_0 < ... < table_x_{n-1} (n = table_n), held
  * constant outside.
@@ -38,6 +42,8 @@ void gc_defaults(gc_state *s) {
 
 void gc_reset_latches(gc_state *s) {
     s->terminal = 0;
+    s->commanded = 0;
+    s->command_time = 0.0;
     s->b[GC_B_cutoff] = 0;
     s->i[GC_I_phase] = 1;
     s->r[GC_R_delta_theta] = 0.0;
@@ -77,8 +83,9 @@ int gc_check_parameters(const gc_state *s, gc_report report, void *context) {
     return 0;
 }
 
-/* linear interpolation of the four tables at v (held constant outside the knots) */
-static void gc_lookup(const gc_state *s, double v, double *theta, double *throttle, double *h, double *hp) {
+/* linear interpolation of the five tables at v (held constant outside the knots) */
+static void gc_lookup(const gc_state *s, double v, double *theta, double *throttle, double *h, double *hp,
+                      double *vdot) {
     const double *x = s->r + GC_R_table_x;
     int n = s->i[GC_I_table_n], lo = 0, hi = n - 1;
     double w;
@@ -100,13 +107,17 @@ static void gc_lookup(const gc_state *s, double v, double *theta, double *thrott
     *throttle = LERP(GC_R_table_throttle);
     *h = LERP(GC_R_table_h);
     *hp = LERP(GC_R_table_hp);
+    *vdot = LERP(GC_R_table_vdot);
 #undef LERP
 }
+
+/* h' = h_dot / V_dot, 0 where the vehicle barely accelerates */
+static double gc_slope(double h_dot, double v_dot) { return v_dot > 1e-6 ? h_dot / v_dot : 0.0; }
 
 void gc_law(gc_state *s, gc_report report, void *context) {
     double *r = s->r;
     double v = r[GC_R_V_i], h = r[GC_R_h];
-    double theta, throttle, h_tab, hp_tab, hp, dtheta = 0.0;
+    double theta, throttle, h_tab, hp_tab, vdot_tab, hp, dtheta = 0.0;
     if (s->b[GC_B_cutoff]) return; /* latched: hold everything */
     if (v >= r[GC_R_v_final]) {
         s->b[GC_B_cutoff] = 1;
@@ -116,8 +127,8 @@ void gc_law(gc_state *s, gc_report report, void *context) {
                v, r[GC_R_v_final], h);
         return;
     }
-    gc_lookup(s, v, &theta, &throttle, &h_tab, &hp_tab);
-    hp = r[GC_R_V_i_dot] > 1e-6 ? r[GC_R_h_dot] / r[GC_R_V_i_dot] : 0.0;
+    gc_lookup(s, v, &theta, &throttle, &h_tab, &hp_tab, &vdot_tab);
+    hp = gc_slope(r[GC_R_h_dot], s->b[GC_B_slope_from_model] ? vdot_tab : r[GC_R_V_i_dot]);
     if (!s->terminal && h >= r[GC_R_h_star]) {
         s->terminal = 1;
         s->i[GC_I_phase] = 3;
@@ -132,8 +143,16 @@ void gc_law(gc_state *s, gc_report report, void *context) {
     if (!isfinite(theta)) theta = r[GC_R_theta_T]; /* cannot happen with finite inputs; hold */
     if (theta < r[GC_R_theta_min]) theta = r[GC_R_theta_min];
     if (theta > r[GC_R_theta_max]) theta = r[GC_R_theta_max];
+    if (r[GC_R_theta_rate_max] > 0.0 && s->commanded && s->time >= s->command_time) {
+        /* a slew the thrust-vector actuator can follow (the rate bound of the Python guidance) */
+        double bound = r[GC_R_theta_rate_max] * (s->time - s->command_time), last = r[GC_R_theta_T];
+        if (theta > last + bound) theta = last + bound;
+        if (theta < last - bound) theta = last - bound;
+    }
     if (throttle < 0.0) throttle = 0.0;
     if (throttle > 1.0) throttle = 1.0;
+    s->commanded = 1;
+    s->command_time = s->time;
     r[GC_R_theta_T] = theta;
     r[GC_R_throttle] = throttle;
     r[GC_R_h_des] = h_tab;

@@ -4,8 +4,8 @@ The C guidance (``guidance_c.c``) flies an open-loop program ``theta_T(V_i)``, `
 and, in the terminal phase, the PD law of Eq. (26) about a reference ``h(V_i)``, ``h'(V_i)``. FMI
 2.0 has no arrays, so the table is :data:`TABLE_SIZE` knots of scalar parameters
 ``table_x_k`` (V_i, strictly increasing), ``table_theta_k``, ``table_throttle_k``, ``table_h_k``,
-``table_hp_k`` (k = 0 .. N-1) plus ``table_n`` (knots in use), linearly interpolated in V_i and
-held constant outside ``[table_x_0, table_x_{n-1}]``.
+``table_hp_k``, ``table_vdot_k`` (k = 0 .. N-1) plus ``table_n`` (knots in use), linearly
+interpolated in V_i and held constant outside ``[table_x_0, table_x_{n-1}]``.
 
 Choices (and why):
 
@@ -20,6 +20,10 @@ Choices (and why):
   correction, so feeding back about the flown trajectory gives zero correction on the nominal;
   feeding back about h_des would add that correction a second time. ``--reference profile`` uses
   h_des/hp_des instead (for comparison).
+* ``table_vdot``: the nominal's V_i_dot (dV_i/dt of the time samples when the CSV has no V_i_dot
+  column), the V_dot of GuidanceC's slope h' = h_dot / vdot_table(V_i) in Eq. (26): an acceleration
+  that does not depend on the last command, so the K2 term has no one-step loop through it (the
+  measured V_i_dot does). Its knots are those of the other curves.
 * Knots: the rows where the phase or the throttle jumps (q-boundary entry/exit, terminal entry)
   are mandatory on both sides of the jump; the rest are inserted greedily where the piecewise
   linear interpolant of the (1.1 s box-smoothed, per phase) curves is worst, errors normalised by
@@ -104,10 +108,13 @@ CURVES = {
     "throttle": ("table_throttle", None, 1.0, "open-loop throttle", 0.005),
     "h": ("table_h", "ft", FT, "reference altitude h (terminal-phase PD law, output h_des)", 30.0),
     "hp": ("table_hp", "s", 1.0, "reference slope h' = dh/dV_i (terminal-phase PD law, output hp_des)", 0.1),
+    "vdot": ("table_vdot", "ft/s2", FT, "reference acceleration V_dot = dV_i/dt (divisor of the slope h' = h_dot / "
+             "V_dot in Eq. (26) with slope_from_model)", None),
 }
 TOLERANCES = {name: spec[4] for name, spec in CURVES.items() if spec[4] is not None}
 SSV_UNITS = {  # display unit -> (SI base exponents, factor)
     "ft/s": ({"m": 1, "s": -1}, FT),
+    "ft/s2": ({"m": 1, "s": -2}, FT),
     "deg": ({"rad": 1}, DEG),
     "ft": ({"m": 1}, FT),
     "s": ({"s": 1}, 1.0),
@@ -126,13 +133,14 @@ class TableError(ValueError):
 
 @dataclass
 class Table:
-    """Knot values in SI units (x m/s, theta rad, throttle 1, h m, hp s)."""
+    """Knot values in SI units (x m/s, theta rad, throttle 1, h m, hp s, vdot m/s^2)."""
 
     x: np.ndarray
     theta: np.ndarray
     throttle: np.ndarray
     h: np.ndarray
     hp: np.ndarray
+    vdot: np.ndarray
     source: str = ""
     reference: str = "trajectory"
     stats: dict[str, float] = field(default_factory=dict)
@@ -299,6 +307,7 @@ def make_table(path: Path, size: int = TABLE_SIZE, reference: str = "trajectory"
         h, hp = cols["h_des"][idx], cols["hp_des"][idx]
     else:
         raise TableError(f"reference must be 'trajectory' or 'profile', not {reference!r}")
+    vdot = cols["V_i_dot"][idx] if "V_i_dot" in cols else np.gradient(x, cols["time"][idx])
     # mandatory knots on both sides of phase changes and throttle jumps
     jumps = set(np.flatnonzero(np.abs(np.diff(throttle)) > 0.005))
     if "phase" in cols:
@@ -310,7 +319,7 @@ def make_table(path: Path, size: int = TABLE_SIZE, reference: str = "trajectory"
     knots = select_knots(x, smooth, mandatory, size)
     kx = x[knots]
     basis = _hat_matrix(x, kx)
-    raw = {"theta": theta, "throttle": throttle, "h": h, "hp": hp}
+    raw = {"theta": theta, "throttle": throttle, "h": h, "hp": hp, "vdot": vdot}
     fitted = {name: np.linalg.lstsq(basis, y, rcond=None)[0] for name, y in raw.items()}
     fitted["theta"] = np.clip(fitted["theta"], THETA_MIN, THETA_MAX)
     fitted["throttle"] = np.clip(fitted["throttle"], 0.0, 1.0)
@@ -322,7 +331,7 @@ def make_table(path: Path, size: int = TABLE_SIZE, reference: str = "trajectory"
         stats[f"{name}_rms_err"] = float(np.sqrt(np.mean(err ** 2)))
         stats[f"{name}_max_window_err"] = float(np.max(np.abs(c[w:] - c[:-w]) / w))
     stats["command_lag"] = float(command_lag)
-    return Table(kx, fitted["theta"], fitted["throttle"], fitted["h"], fitted["hp"],
+    return Table(kx, fitted["theta"], fitted["throttle"], fitted["h"], fitted["hp"], fitted["vdot"],
                  source=Path(path).name + " (sha256 " + hashlib.sha256(Path(path).read_bytes()).hexdigest()[:16] + ")",
                  reference=reference, stats=stats)
 
