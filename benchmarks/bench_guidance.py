@@ -16,9 +16,17 @@ re-plans a fresh copy of the same computer. Ordinary step: ``GuidanceComputer.st
 current profile with no re-plan (initial phase, Eq. 17; terminal phase, Eq. 17 + PD of Eq. 26),
 timed over ``--steps`` calls per repeat. The medians over ``--repeat`` repeats are printed.
 
-The states are fixed (taken from a paper-mode closed-loop flight of the default vehicle, with
-this repository at the time of writing); ``--fly`` takes them instead from a fresh closed-loop
-flight of the plain-Python Vehicle + GuidanceComputer (paper mode, 0.1 s steps).
+Two vehicles are benchmarked (``--vehicle``):
+
+- ``0ffa4e1``: :data:`VEHICLE_0FFA4E1` with :func:`settings_0ffa4e1`, the vehicle and guidance
+  settings of commit 0ffa4e1 pinned by keyword (the re-plan equivalence test,
+  tests/test_replan_speed.py, compares its optima with that commit's), from the fixed states
+  :data:`FIXED_STATES` (taken from a paper-mode closed-loop flight of that vehicle); ``--fly`` takes
+  them instead from a fresh closed-loop flight of the plain-Python Vehicle + GuidanceComputer
+  (paper mode, 0.1 s steps);
+- ``defaults``: ``VehicleParams()`` and ``GuidanceSettings()`` as they are now, the states always
+  from such a fresh flight (fixed states of another vehicle would not be on its path). Skipped
+  when the defaults equal the pinned vehicle and settings.
 """
 from __future__ import annotations
 
@@ -34,10 +42,30 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from fmus.common.units import FT  # noqa: E402
+from fmus.common.units import DEG, FT, LBF, PSF, SLUG  # noqa: E402
 from fmus.guidance.computer import GuidanceComputer, GuidanceSettings, Navigation, Phase  # noqa: E402
 from fmus.guidance.flight_model import OnboardModel  # noqa: E402
 from fmus.vehicle.dynamics import Vehicle, VehicleParams  # noqa: E402
+
+#: VehicleParams' defaults at commit 0ffa4e1 for everything the on-board model and the pad state read
+#: (the vehicle's design; physical constants are the module's), pinned by keyword so that a change of
+#: the defaults (e.g. m0, S_W) leaves the reference optima and FIXED_STATES valid
+VEHICLE_0FFA4E1 = VehicleParams(thrust=1_000_000.0 * LBF, m0=20_000.0 * SLUG, isp=405.0, alpha=2.0 * DEG,
+                                wing_area=2_000.0 * FT**2, body_diameter=20.0 * FT, body_length=120.0 * FT,
+                                nose_semivertex=15.0 * DEG, newtonian_cp_max=2.0, latitude0=0.0)
+
+#: GuidanceSettings' defaults at commit 0ffa4e1 for everything GuidanceComputer.plan reads
+GUIDANCE_0FFA4E1 = dict(
+    v_final=26_000.0 * FT, h_final=400_000.0 * FT, hp_final=0.0, v_junction=5_500.0 * FT, h1_max=200_000.0 * FT,
+    q_max=575.0 * PSF, step_h1=5_000.0 * FT, step_h1p=5.0, tolerance=1e-4, max_iterations=60,
+    theta_min=-11.5 * DEG, theta_max=74.5 * DEG, h1_guess=160_000.0 * FT, h1p_guess=5.0, grid_points=101,
+    gimbal_penalty=0.5, gimbal_margin=4.0 * DEG, signum_refinements=2, centrifugal=True)
+
+
+def settings_0ffa4e1(mode: str = "paper") -> GuidanceSettings:
+    """The guidance settings of commit 0ffa4e1 in optimiser ``mode``."""
+    return GuidanceSettings(mode=mode, **GUIDANCE_0FFA4E1)
+
 
 #: Navigation(t, h, V_i, gamma_i, V_e, gamma_e, m, q, h_dot, V_i_dot) from a reference flight
 FIXED_STATES = {
@@ -47,8 +75,8 @@ FIXED_STATES = {
 }
 
 
-def onboard_model(p: VehicleParams) -> OnboardModel:
-    return OnboardModel.from_vehicle(p)
+def onboard_model(p: VehicleParams, settings: GuidanceSettings | None = None) -> OnboardModel:
+    return OnboardModel.from_vehicle(p, centrifugal=(settings or GuidanceSettings()).centrifugal)
 
 
 def navigation(o) -> Navigation:
@@ -56,9 +84,9 @@ def navigation(o) -> Navigation:
                       o.dynamic_pressure, o.h_dot, o.v_inertial_dot)
 
 
-def fly_states(model: OnboardModel, params: VehicleParams) -> dict[str, Navigation]:
+def fly_states(model: OnboardModel, params: VehicleParams, settings: GuidanceSettings) -> dict[str, Navigation]:
     veh = Vehicle(params)
-    gc = GuidanceComputer(model, GuidanceSettings(mode="paper"))
+    gc = GuidanceComputer(model, dataclasses.replace(settings, mode="paper"))
     conditions = {"q exit": lambda n, c: n.v_i >= 3_700 * FT, "past V_1": lambda n, c: n.v_i >= 6_500 * FT,
                   "terminal": lambda n, c: c.phase == Phase.TERMINAL}
     states: dict[str, Navigation] = {}
@@ -85,10 +113,11 @@ def median_ms(samples: list[float]) -> float:
     return 1e3 * statistics.median(samples)
 
 
-def bench_replans(model: OnboardModel, pad: Navigation, states: dict[str, Navigation], repeat: int) -> dict:
+def bench_replans(model: OnboardModel, settings: GuidanceSettings, pad: Navigation, states: dict[str, Navigation],
+                  repeat: int) -> dict:
     rows = {}
     for mode in ("paper", "scipy"):
-        fresh = GuidanceComputer(model, GuidanceSettings(mode=mode))
+        fresh = GuidanceComputer(model, dataclasses.replace(settings, mode=mode))
         warm = copy.deepcopy(fresh)
         assert warm.plan(pad, 0.0)
         cases = [("launch", fresh, pad)] + [(name, warm, states[name]) for name in ("q exit", "past V_1")]
@@ -105,17 +134,19 @@ def bench_replans(model: OnboardModel, pad: Navigation, states: dict[str, Naviga
     return rows
 
 
-def bench_steps(model: OnboardModel, pad: Navigation, states: dict[str, Navigation], repeat: int, steps: int) -> dict:
+def bench_steps(model: OnboardModel, settings: GuidanceSettings, pad: Navigation, states: dict[str, Navigation],
+                repeat: int, steps: int) -> dict:
     rows = {}
+    settings = dataclasses.replace(settings, mode="paper")
     # initial phase: fly the launch profile 300 m/s into the climb, on the profile (no re-plan)
-    gc = GuidanceComputer(model, GuidanceSettings(mode="paper"))
+    gc = GuidanceComputer(model, settings)
     gc.step(pad)
     v = pad.v_i + 300.0
     prof = gc.profile
     on = dataclasses.replace(pad, t=20.0, v_i=v, h=float(prof.h(v)), v_dot=8.0, h_dot=8.0 * float(prof.dh(v)),
                              q=10_000.0, mass=0.9 * pad.mass)
     # terminal phase: plan the terminal segment at h*, then step 50 m/s further on it
-    term = GuidanceComputer(model, GuidanceSettings(mode="paper"))
+    term = GuidanceComputer(model, settings)
     term.step(pad)
     nav_t = states["terminal"]
     term.step(nav_t)
@@ -138,22 +169,19 @@ def bench_steps(model: OnboardModel, pad: Navigation, states: dict[str, Navigati
     return rows
 
 
-def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--repeat", type=int, default=7, help="repeats (median over them, >= 5 recommended)")
-    ap.add_argument("--steps", type=int, default=500, help="ordinary steps timed per repeat")
-    ap.add_argument("--fly", action="store_true", help="take the states from a fresh closed-loop flight")
-    args = ap.parse_args(argv)
-    params = VehicleParams()
-    model = onboard_model(params)
+def report(title: str, model: OnboardModel, params: VehicleParams, settings: GuidanceSettings,
+           states: dict[str, Navigation] | None, args: argparse.Namespace) -> None:
+    """Benchmark one vehicle: re-plans from ``states`` (None: from a fresh flight) and ordinary steps."""
     pad = navigation(Vehicle(params).observe())
-    states = fly_states(model, params) if args.fly else FIXED_STATES
-    print(f"states ({'fresh flight' if args.fly else 'fixed'}):")
+    fresh = states is None
+    states = fly_states(model, params, settings) if fresh else states
+    print(f"{title}: m0 = {params.m0 / SLUG:,.0f} slug, S_W = {params.wing_area / FT**2:,.0f} ft^2; "
+          f"states ({'fresh flight' if fresh else 'fixed'}):")
     for name, nav in [("launch", pad)] + list(states.items()):
         print(f"  {name:9s} t={nav.t:6.1f} s  V_i={nav.v_i / FT:7.0f} ft/s  h={nav.h / FT:8.0f} ft  "
               f"m={nav.mass / params.m0:5.3f} m0  h'={hp_of(nav):5.1f} s")
-    replans = bench_replans(model, pad, states, args.repeat)
-    steps = bench_steps(model, pad, states, args.repeat, args.steps)
+    replans = bench_replans(model, settings, pad, states, args.repeat)
+    steps = bench_steps(model, settings, pad, states, args.repeat, args.steps)
     print(f"\nre-plan (GuidanceComputer.plan), median of {args.repeat}:")
     print(f"  {'mode':6s} {'state':9s} {'median ms':>10s} {'min ms':>8s} {'max ms':>8s} {'CPU ms':>8s}  ok    "
           f"{'h_1 m':>10s} {'h_1p s':>9s}  J")
@@ -164,6 +192,28 @@ def main(argv: list[str] | None = None) -> int:
     print(f"  {'phase':24s} {'median ms':>10s} {'min ms':>8s} {'max ms':>8s}")
     for name, (med, lo, hi) in steps.items():
         print(f"  {name:24s} {med:10.3f} {lo:8.3f} {hi:8.3f}")
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--repeat", type=int, default=7, help="repeats (median over them, >= 5 recommended)")
+    ap.add_argument("--steps", type=int, default=500, help="ordinary steps timed per repeat")
+    ap.add_argument("--fly", action="store_true", help="0ffa4e1 vehicle: take the states from a fresh closed-loop flight")
+    ap.add_argument("--vehicle", choices=("0ffa4e1", "defaults", "both"), default="both",
+                    help="the pinned vehicle of commit 0ffa4e1, the current defaults, or both (default)")
+    args = ap.parse_args(argv)
+    pinned = settings_0ffa4e1()
+    if args.vehicle in ("0ffa4e1", "both"):
+        report("vehicle 0ffa4e1 (VEHICLE_0FFA4E1, settings_0ffa4e1)", onboard_model(VEHICLE_0FFA4E1, pinned),
+               VEHICLE_0FFA4E1, pinned, None if args.fly else FIXED_STATES, args)
+    if args.vehicle in ("defaults", "both"):
+        params, settings = VehicleParams(), GuidanceSettings()
+        if args.vehicle == "both" and params == VEHICLE_0FFA4E1 and settings == pinned:
+            print("\ncurrent defaults: the same vehicle and settings as 0ffa4e1 (not repeated)")
+        else:
+            print()
+            report("current defaults (VehicleParams(), GuidanceSettings())", onboard_model(params, settings),
+                   params, settings, None, args)
     return 0
 
 

@@ -2,7 +2,9 @@
 
 tests/fixtures/replan_optima_0ffa4e1.json holds (h_1, h_1', J, ok) of GuidanceComputer.plan at
 commit 0ffa4e1 (secant solves, finite-difference B4 partials, per-evaluation cold starts) for
-every case of benchmarks/bench_guidance.py, in both optimiser modes. The SIGNUM optimum is a
+every case of benchmarks/bench_guidance.py, in both optimiser modes, for the vehicle and guidance
+settings of that commit pinned by keyword (bench_guidance.VEHICLE_0FFA4E1, settings_0ffa4e1), so
+that a change of the defaults leaves the comparison valid. The SIGNUM optimum is a
 lattice point of its steps: it must be the same point; J may move within the optimiser's
 tolerance (Targets.tolerance = 1e-4), and L-BFGS-B's optimum within its own accuracy.
 """
@@ -17,21 +19,22 @@ import numpy as np
 import pytest
 
 from fmus.guidance import flight_model, payload
-from fmus.guidance.computer import GuidanceComputer, GuidanceSettings
+from fmus.guidance.computer import GuidanceComputer
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "benchmarks"))
 import bench_guidance  # noqa: E402
 
-from fmus.vehicle.dynamics import Vehicle, VehicleParams  # noqa: E402
+from fmus.vehicle.dynamics import Vehicle  # noqa: E402
 
 REFERENCE = json.loads((ROOT / "tests" / "fixtures" / "replan_optima_0ffa4e1.json").read_text())["cases"]
-MODEL = bench_guidance.onboard_model(VehicleParams())
-PAD = bench_guidance.navigation(Vehicle(VehicleParams()).observe())
+VEHICLE = bench_guidance.VEHICLE_0FFA4E1
+MODEL = bench_guidance.onboard_model(VEHICLE, bench_guidance.settings_0ffa4e1())
+PAD = bench_guidance.navigation(Vehicle(VEHICLE).observe())
 
 
 def _plan(mode: str, case: str) -> GuidanceComputer:
-    gc = GuidanceComputer(MODEL, GuidanceSettings(mode=mode))
+    gc = GuidanceComputer(MODEL, bench_guidance.settings_0ffa4e1(mode))
     if case == "launch":
         assert gc.plan(PAD, 0.0) == REFERENCE[f"{mode}/launch"]["ok"]
         return gc
@@ -60,7 +63,7 @@ def test_lbfgsb_optimum_unchanged(case: str) -> None:
 
 
 def _launch_evaluation() -> tuple[payload.Profile, payload.Evaluation]:
-    targets = GuidanceSettings().targets()
+    targets = bench_guidance.settings_0ffa4e1().targets()
     prof = payload.build_profile((MODEL.v_surface, 0.0, 0.0), targets, 56_388.0, 30.0)
     return prof, payload.evaluate(prof, MODEL, MODEL.m0, targets)
 
@@ -99,7 +102,7 @@ def test_newton_derivative_equals_central_differences(with_hpp: bool) -> None:
 
 def test_warm_started_evaluation_equals_a_cold_one() -> None:
     """A Replan's warm starts and memo change J only within the solver tolerance."""
-    targets = GuidanceSettings().targets()
+    targets = bench_guidance.settings_0ffa4e1().targets()
     replan = payload.Replan()
     start = (MODEL.v_surface, 0.0, 0.0)
     for h1, h1p in ((50_000.0, 20.0), (56_388.0, 30.0), (60_000.0, 25.0)):
@@ -109,3 +112,10 @@ def test_warm_started_evaluation_equals_a_cold_one() -> None:
         assert warm.J == pytest.approx(cold.J, rel=1e-9)
         assert warm.penalty == pytest.approx(cold.penalty, rel=1e-7, abs=1e-12)
         assert payload.evaluate(prof, MODEL, MODEL.m0, targets, replan) is warm
+
+
+def test_pinned_vehicle_is_the_one_of_the_fixture() -> None:
+    """The pinned vehicle starts from the pad mass the fixed states were flown from (20,000 slug)."""
+    assert VEHICLE.m0 == pytest.approx(20_000.0 * 14.59390293720636)
+    assert VEHICLE.wing_area == pytest.approx(2_000.0 * 0.3048**2)
+    assert PAD.mass == VEHICLE.m0
