@@ -148,12 +148,29 @@ class Vehicle(FmuAdapter):
     def _param_setter(self, name):
         def setter(value):
             setattr(self, name, self.check_finite(name, value))
+            self._follow_parameters()
         return setter
+
+    def _follow_parameters(self) -> None:
+        """Before exit_initialization_mode the outputs are the launch state of the parameters set so far:
+        a host reads them in initialization mode (the guidance plans its t = 0 profile from m = m0)."""
+        if getattr(self, "_initialized", True):
+            return
+        values = {f.name: getattr(self, f.name) for f in fields(VehicleParams) if hasattr(self, f.name)}
+        try:
+            params = VehicleParams(**values)
+            params.validate()
+        except ValueError:
+            return  # reported, naming the parameter, by exit_initialization_mode
+        self.model.set_params(params)
+        self.obs = self.model.observe()
 
     def _set_alpha(self, value):
         self.alpha = self.check_finite("alpha", value)
         if self._initialized:  # (before: exit_initialization_mode passes it with the parameters)
             self.model.set_alpha(self.alpha)
+        else:
+            self._follow_parameters()
 
     def _set_theta(self, value):
         self.theta_T = self.check_finite("theta_T", value)
