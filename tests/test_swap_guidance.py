@@ -10,10 +10,11 @@
 
 * a guidance FMU whose names differ from the contract flies once the .ssd maps them.
 
-Measured (``boostsim run``, 0.1 s Gauss-Seidel, guidance first; Guidance.fmu of a65f107): nominal
-cutoff t = 249.6 s, h = 398,924 ft, gamma_i = 0.317 deg, m/m0 = 0.0875 (13.8 s wall); C guidance
-t = 249.3 s, h = 398,925 ft, gamma_i = 0.316 deg, m/m0 = 0.0886 (0.8 s wall) -- docs/swap-guidance.md.
-Asserted: the orbit criteria of boostsim.mission, 240 s < t_cutoff < 260 s, 0.08 < m/m0 < 0.1.
+Measured (``boostsim run``, 0.1 s Gauss-Seidel, guidance first; m0 = 24,000 slug): nominal
+cutoff t = 298.2 s, h = 398,991 ft, gamma_i = 0.321 deg, m/m0 = 0.0865 (2.6 s wall); C guidance
+t = 298.2 s, h = 398,999 ft, gamma_i = 0.321 deg, m/m0 = 0.0865 (0.5 s wall) -- docs/swap-guidance.md.
+Asserted: the orbit criteria of boostsim.mission, 285 s < t_cutoff < 310 s, 0.08 < m/m0 < 0.1
+(:data:`CUTOFF_TIME_S`).
 """
 from __future__ import annotations
 
@@ -192,6 +193,12 @@ def mission_target_ft() -> float:
     return generate.read_ssv_si(SSP_DIR / "mission.ssv")["h_final"] / FT
 
 
+#: by hand: mdot = T / (Isp g0) = 4,448,221.6 N / (405 s x 9.80665 m/s^2) = 1,119.98 kg/s, m0 / mdot =
+#: 350,253.7 kg / 1,119.98 kg/s = 312.7 s; burning down to m/m0 = 0.1 ... 0.08 at full thrust takes 281-288 s,
+#: and the q boundary throttles back to ~0.80 for ~61 s (53-114 s), (1 - 0.795) x 61 s = ~12 s more: 293-300 s
+CUTOFF_TIME_S = (285.0, 310.0)
+
+
 @pytest.mark.parametrize("name", [NOMINAL, VARIANT])
 def test_both_systems_fly_to_orbit(build_dir: Path, name: str):
     with orchestrator.load(build_dir / name) as system:
@@ -207,7 +214,7 @@ def test_both_systems_fly_to_orbit(build_dir: Path, name: str):
     assert abs(s["gamma_i_cutoff_deg"]) <= mission.GAMMA_TOLERANCE_DEG
     assert s["perigee_ft"] > mission.PERIGEE_MIN_FT
     assert 0.08 < s["payload_ratio"] < 0.1
-    assert 240 < s["t_cutoff_s"] < 260
+    assert CUTOFF_TIME_S[0] < s["t_cutoff_s"] < CUTOFF_TIME_S[1]
 
 
 def test_cli_runs_the_variant(build_dir: Path, tmp_path: Path):

@@ -1,6 +1,7 @@
 """Calibrate the unknown vehicle parameters against the paper's quantitative statements (issue 10).
 
     nice -n 10 .venv/bin/python tools/calibrate.py [--out out/calibration] [--workers 2] [--no-verify]
+        [--centre m0=20000 isp=405 wing_area=2000 body_diameter=20] [--point m0=24000 ...]
 
 Unknowns (both components carry them, as in every calibration run): m0, Isp, S_W (wing_area) and
 the hypersonic lift through the body diameter of the Newtonian build-up (``body_diameter``; nose and
@@ -147,7 +148,7 @@ def table(result: dict) -> str:
     after = result.get("verified", {}).get("measures", {})
     paper = {**{k: v for k, (v, _w) in TARGETS.items()}, **REPORTED}
     fmt = lambda f, x: "-" if x is None or (isinstance(x, float) and not math.isfinite(x)) else f.format(x)  # noqa: E731
-    rows = ["| statement | paper | before (defaults) | after (fitted) | residual after | fitted? |",
+    rows = ["| statement | paper | before (start of the search) | after (fitted) | residual after | fitted? |",
             "|---|---|---|---|---|---|"]
     for k, (label, f) in LABELS.items():
         a = after.get(k)
@@ -157,8 +158,8 @@ def table(result: dict) -> str:
     rows += ["", "| parameter | before | after |", "|---|---|---|"]
     for i, (k, (_f, unit, _s)) in enumerate(UNKNOWNS.items()):
         rows.append(f"| {k} ({unit}) | {result['design'][0]['point'][k]:,.6g} | {result['fitted'][k]:,.6g} |")
-    rows += ["", "Sensitivity of the relative residuals to one step of each unknown (finite differences at the "
-             "defaults):", "", "| unknown (step) | " + " | ".join(TARGETS) + " |", "|---" * (len(TARGETS) + 1) + "|"]
+    rows += ["", "Sensitivity of the relative residuals to one step of each unknown (finite differences at the start of the "
+             "search):", "", "| unknown (step) | " + " | ".join(TARGETS) + " |", "|---" * (len(TARGETS) + 1) + "|"]
     for k, sens in result["sensitivity_per_step"].items():
         rows.append(f"| {k} (+{UNKNOWNS[k][2]:g} {UNKNOWNS[k][1]}) | "
                     + " | ".join(f"{100 * sens[t]:+.2f} %" for t in TARGETS) + " |")
@@ -175,6 +176,8 @@ def main(argv=None) -> int:
     p.add_argument("--table", action="store_true", help="only rewrite <out>/calibration.md from calibration.json")
     p.add_argument("--point", nargs="+", metavar="NAME=VALUE", help="verify this point instead of the fit "
                    "(display units, e.g. m0=24000 isp=405 wing_area=4000 body_diameter=20): the rounded defaults")
+    p.add_argument("--centre", nargs="+", metavar="NAME=VALUE", help="start the search here instead of at the "
+                   "defaults (display units, e.g. m0=20000 wing_area=2000: the vehicle before the calibration)")
     args = p.parse_args(argv)
     if args.table:
         (args.out / "calibration.md").write_text(table(json.loads((args.out / "calibration.json").read_text())))
@@ -197,6 +200,11 @@ def main(argv=None) -> int:
     args.out.mkdir(parents=True, exist_ok=True)
     vp = VehicleParams()
     base = {k: getattr(vp, k) for k in UNKNOWNS}
+    for item in args.centre or ():
+        name, value = item.split("=", 1)
+        if name not in UNKNOWNS:
+            p.error(f"--centre {item}: {name} is not one of {', '.join(UNKNOWNS)}")
+        base[name] = float(value) * UNKNOWNS[name][0]
     cache = args.out / "design.json"  # measures of the design points (a re-run after a failure reuses them)
     known = json.loads(cache.read_text()) if cache.is_file() else {}
     key = lambda pt: json.dumps({k: float(v) for k, v in sorted(pt.items())})  # noqa: E731

@@ -30,7 +30,10 @@ Choices (and why):
   :data:`TOLERANCES`. Knot *values* are then a least-squares fit of the raw samples (uniform in
   time), so that the nominal's short command spikes and step-to-step chattering enter with their
   time-averaged effect instead of as point values. theta is clipped to the gimbal limits,
-  throttle to [0, 1].
+  throttle to [0, 1]; a theta knot whose sample sits at a gimbal limit keeps that limit exactly
+  (the others are fitted around it): where the nominal holds the gimbal at a limit the table holds
+  it too, instead of a least-squares dip of a few hundredths of a degree that would reverse the
+  command twice.
 * Cutoff rows (phase 4 or cutoff true: throttle 0) are dropped.
 * Alignment: the table pairs each navigation state with the command computed *from* it. The Python
   nominal CSV has them on the same row; the orchestrator records after each macro step
@@ -82,6 +85,7 @@ FT = 0.3048
 DEG = math.pi / 180.0
 THETA_MIN = -11.5 * DEG
 THETA_MAX = 74.5 * DEG
+LIMIT_ATOL = 1e-9  # rad: a sample this close to a gimbal limit is at it
 
 #: canonical column -> (accepted header names, SI unit or None, required)
 COLUMNS: dict[str, tuple[tuple[str, ...], Optional[str], bool]] = {
@@ -321,7 +325,7 @@ def make_table(path: Path, size: int = TABLE_SIZE, reference: str = "trajectory"
     basis = _hat_matrix(x, kx)
     raw = {"theta": theta, "throttle": throttle, "h": h, "hp": hp, "vdot": vdot}
     fitted = {name: np.linalg.lstsq(basis, y, rcond=None)[0] for name, y in raw.items()}
-    fitted["theta"] = np.clip(fitted["theta"], THETA_MIN, THETA_MAX)
+    fitted["theta"] = np.clip(_fit_holding_limits(basis, theta, theta[knots]), THETA_MIN, THETA_MAX)
     fitted["throttle"] = np.clip(fitted["throttle"], 0.0, 1.0)
     stats: dict[str, float] = {"rows": float(len(x)), "v_first": float(x[0]), "v_last": float(x[-1])}
     w = IMPULSE_WINDOW
@@ -334,6 +338,17 @@ def make_table(path: Path, size: int = TABLE_SIZE, reference: str = "trajectory"
     return Table(kx, fitted["theta"], fitted["throttle"], fitted["h"], fitted["hp"], fitted["vdot"],
                  source=Path(path).name + " (sha256 " + hashlib.sha256(Path(path).read_bytes()).hexdigest()[:16] + ")",
                  reference=reference, stats=stats)
+
+
+def _fit_holding_limits(basis: np.ndarray, y: np.ndarray, at_knots: np.ndarray) -> np.ndarray:
+    """Least-squares knot values of ``y``, the knots whose own sample is at a gimbal limit fixed to it."""
+    held = (np.abs(at_knots - THETA_MAX) <= LIMIT_ATOL) | (np.abs(at_knots - THETA_MIN) <= LIMIT_ATOL)
+    values = np.where(held, np.clip(at_knots, THETA_MIN, THETA_MAX), 0.0)
+    free = ~held
+    if free.any():
+        rest = y - basis[:, held] @ values[held]
+        values[free] = np.linalg.lstsq(basis[:, free], rest, rcond=None)[0]
+    return values
 
 
 # ---------------------------------------------------------------------------------------------
