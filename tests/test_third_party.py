@@ -44,6 +44,8 @@ from support.chost import extract  # build_dir, ssp and host are tests/conftest.
 HERE = Path(__file__).parent
 ROOT = HERE.parent
 STEP = 0.1
+#: steps of the C host flights (no stop conditions): 310 s, past the nominal cutoff near 298 s
+HOST_STEPS = 3100
 STATE = ("h", "V_i", "gamma_i", "m")  # the cutoff state compared between engines (Vehicle outputs)
 TYPE_CODE = {"Real": "r", "Integer": "i", "Boolean": "b"}  # host.c reference prefixes
 # Cutoff-state agreement expected between masters that are not bit-identical. Two effects set it:
@@ -236,7 +238,10 @@ def test_vehicle_fmu_in_fmpy_simulate_command(build_dir: Path, tmp_path: Path) -
     assert out["m"][0] == pytest.approx(m0, rel=1e-15) and out["T"][1:] == pytest.approx(thrust, rel=1e-15)
     # constant mass flow T/(Isp g0) at full throttle: the rocket-equation mass after 20 s
     assert out["m"][-1] == pytest.approx(m0 - thrust / (isp * g0) * 20.0, rel=1e-12)
-    assert out["h"][-1] > 1000.0 and np.all(np.diff(out["h"][1:]) > 0)  # lifted off and climbing
+    # lifted off and climbing; by hand, at 80 deg: T/W sin 80 = 1.2950 x 0.98481 = 1.2753 at lift-off, 1.3624 after
+    # 20 s (22,400 kg burnt): a = 2.70 m/s^2 rising by 0.0427 m/s^3, h = a t^2 / 2 + a' t^3 / 6 + the centrifugal
+    # relief 0.0339 t^2 / 2 = 540 + 57 + 7 = 604 m
+    assert out["h"][-1] > 500.0 and np.all(np.diff(out["h"][1:]) > 0)
     assert out["V_i"][-1] > out["V_i"][0]
 
 
@@ -293,11 +298,11 @@ def test_fmpy_ssp_runner_ignores_bindings_units_and_the_first_exchange(ssp: Path
     #    the row labelled t = 0 holds the outputs *after* that first step
     assert first["Vehicle.m"][0] == pytest.approx(default_m0, rel=1e-15) and abs(first["Vehicle.h"][0]) < 1e-6
     assert first["Guidance.m"][0] == first["Vehicle.m"][0]  # connections are applied after the step
-    # 3. parameter_set= values are applied as float(value): the unit is ignored (20000 slug -> 20000 kg)
+    # 3. parameter_set= values are applied as float(value): the unit is ignored (24000 slug -> 24000 kg)
     slug = run_worker("fmpy_ssp", tmp_path, ssp=str(ssp), stop_time=STEP,
-                      parameters=fmpy_parameters(info, [("Vehicle.m0", "20000", "slug")]))
-    assert slug["Vehicle.m"][0] == 20000.0
-    assert si[("Vehicle", "m0")] == pytest.approx(20000 * 14.59390293720636, rel=1e-14)  # what it should be
+                      parameters=fmpy_parameters(info, [("Vehicle.m0", "24000", "slug")]))
+    assert slug["Vehicle.m"][0] == 24000.0
+    assert si[("Vehicle", "m0")] == pytest.approx(24000 * 14.59390293720636, rel=1e-14)  # what it should be
 
 
 def test_fmpy_ssp_runner_flies_the_mission(ssp: Path, build_dir: Path, info: SystemInfo, reference,
@@ -379,16 +384,16 @@ def unzipped(build_dir: Path, tmp_path_factory: pytest.TempPathFactory) -> dict[
 def test_c_host_flies_the_mission_bit_identical_to_orchestrator_jacobi(host, info: SystemInfo, unzipped, reference,
                                                                       tmp_path: Path) -> None:
     """Both FMUs coupled by host.c (Jacobi: all connections copied, then all FMUs stepped), a fixed
-    2600 steps (it has no stop conditions), cutoff found in its output."""
+    :data:`HOST_STEPS` steps (it has no stop conditions), cutoff found in its output."""
     connections = tmp_path / "mission_connections.txt"
     connections.write_text(connections_text(info))
     gets = [f"Vehicle.{k}" for k in STATE] + ["Guidance.cutoff"]
     proc = run_clean([str(host)] + chost_arguments(info, unzipped["Vehicle"], unzipped["Guidance"],
-                                                   connections, 2600, gets))
+                                                   connections, HOST_STEPS, gets))
     assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr
     assert "LOG Guidance Error" not in proc.stdout and "LOG Vehicle Error" not in proc.stdout
     rows = host_rows(proc.stdout)
-    assert rows.shape == (2601, 1 + len(gets))
+    assert rows.shape == (HOST_STEPS + 1, 1 + len(gets))
     chost = Mission("C host", rows[:, 0], {k: rows[:, 1 + j] for j, k in enumerate(STATE)}, rows[:, -1] > 0.5)
     ref = reference("jacobi")
     got, want = chost.at_cutoff(), ref.at_cutoff()
@@ -540,7 +545,7 @@ def test_standalone_fmus_fly_the_mission_with_no_python_on_the_machine(host, inf
     connections.write_text(connections_text(info))
     gets = [f"Vehicle.{k}" for k in STATE] + ["Guidance.cutoff"]
     command = hidden_python_command([str(host)] + chost_arguments(info, dirs["Vehicle"], dirs["Guidance"], connections,
-                                                                  2600, gets), tmp_path)
+                                                                  HOST_STEPS, gets), tmp_path)
     proc = subprocess.run(command, capture_output=True, text=True, timeout=600)
     assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr
     assert "LOG Guidance Error" not in proc.stdout and "LOG Vehicle Error" not in proc.stdout
@@ -978,7 +983,7 @@ def _main(argv: Sequence[str]) -> int:
             print(f"k={k:+d}: {differences(mission.at_cutoff(), base)}")
     else:
         gets = [f"Vehicle.{k}" for k in STATE] + ["Guidance.cutoff"]
-        args = chost_arguments(info, Path("Vehicle"), Path("Guidance"), Path("mission_connections.txt"), 2600, gets)
+        args = chost_arguments(info, Path("Vehicle"), Path("Guidance"), Path("mission_connections.txt"), HOST_STEPS, gets)
         print("host " + " ".join(args))
     return 0
 
