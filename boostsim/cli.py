@@ -25,15 +25,33 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 from pathlib import Path
 from typing import Any, Optional, Sequence
+
+# numpy's OpenBLAS starts a thread per core at import (~50 ms CPU per process, docs/performance.md); the
+# CLI's array work is element-wise or on small matrices and its parallel work runs in processes, so one
+# BLAS thread (unless the user says otherwise); set before anything imports numpy
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 EXIT_OK, EXIT_FAILED, EXIT_USAGE, EXIT_INTERRUPTED, EXIT_TERMINATED = 0, 1, 2, 130, 143
 EXIT_NO_ORBIT = 3  # ``run --require-orbit``: the simulation completed, the orbit was missed
 #: exit code after a signal stopped ``boostsim run`` (128 + signal number, as a shell reports it)
 EXIT_SIGNALS = {"SIGINT": EXIT_INTERRUPTED, "SIGTERM": EXIT_TERMINATED}
 SYSTEM_SUFFIXES = (".ssp", ".ssd", ".fmu")
+
+
+class _VersionAction(argparse.Action):
+    """``--version``: the installed version, looked up only when asked (importlib.metadata costs ~30 ms)."""
+
+    def __init__(self, option_strings: Sequence[str], dest: str = argparse.SUPPRESS, **kwargs: Any) -> None:
+        super().__init__(option_strings, dest, nargs=0, default=argparse.SUPPRESS,
+                         help="show program's version number and exit", **kwargs)
+
+    def __call__(self, parser: argparse.ArgumentParser, *args: Any) -> None:
+        print(f"boostsim {_version()}")  # on stdout, as argparse's own version action
+        parser.exit()
 
 
 class _Parser(argparse.ArgumentParser):
@@ -44,7 +62,7 @@ class _Parser(argparse.ArgumentParser):
 def _parser() -> argparse.ArgumentParser:
     p = _Parser(prog="boostsim", description="Co-simulation of an aero-assisted boost vehicle's ascent to orbit "
                                              "(FMI 2.0 / SSP 1.0)")
-    p.add_argument("--version", action="version", version=f"boostsim {_version()}")
+    p.add_argument("--version", action=_VersionAction)
     sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
     b = sub.add_parser("build", help="build the FMUs and the .ssp (skips what is up to date)")
     b.add_argument("--out", default="build", help="build folder (default: build)")
@@ -173,25 +191,23 @@ def _check_path(path: Path) -> Optional[str]:
 
 def cmd_validate(args: argparse.Namespace) -> int:
     """Exit 0 valid, 1 problems (listed on stdout, one a line), 2 unusable input (on stderr)."""
-    import orchestrator
-    from orchestrator.validation import examine
+    from orchestrator.validation import examine_open
 
     path = Path(args.path)
     bad = _check_path(path)
     if bad:
         print(f"error: {bad}", file=sys.stderr)
         return EXIT_USAGE
-    problems, readable = examine(path, system_file=args.system)
+    problems, readable, system = examine_open(path, system_file=args.system)  # loaded once (as orchestrator.load)
     if not readable:
         for problem in problems:
             print(f"error: {problem}", file=sys.stderr)
         return EXIT_USAGE
-    if not problems and path.suffix.lower() != ".fmu":
+    if system is not None:
         from orchestrator.ssp import master_choice
 
         from . import contract
 
-        system = orchestrator.load(path, args.system)
         try:
             problems, warnings = contract.findings(system)
             for w in warnings:

@@ -15,9 +15,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .flight_model import FlightCondition, OnboardModel, balance_partials, q_boundary_flight, quasi_steady
+from .flight_model import (OnboardModel, _Air, _air, balance_partials, flight_condition, q_boundary_flight,
+                           solve_flat)
 from .scalar_search import minimise_bounded
-from .spline import Profile
+from .spline import Profile, ProfileBasis
 
 _trapezoid = getattr(np, "trapezoid", None) or np.trapz  # numpy < 2 names it trapz (same rule)
 
@@ -31,6 +32,9 @@ MIN_MARCH_ACCELERATION = 1e-3
 MASS_FLOOR_FRACTION = 0.03
 #: geometric mass levels of the first (coarse) solve, from the floor to the start mass
 COARSE_MASS_LEVELS = 5
+#: the coarse levels solved are those the last evaluation's mass path, times these factors, lies between
+#: (its neighbours' paths differ by less; the march adds any level it reads that is not solved)
+COARSE_PATH_MARGIN = (0.85, 1.15)
 #: the refined levels bracket the marched mass by +-6%: close enough that interpolating V_dot between
 #: them costs < 1e-4 in J (tests), wide enough to hold the re-marched mass
 MASS_BRACKET = (0.94, 1.0, 1.06)
@@ -105,59 +109,173 @@ def velocity_grid(profile: Profile, n: int) -> np.ndarray:
 
 
 def _march_mass(v: np.ndarray, levels: np.ndarray, m_vdot: np.ndarray, thrust: np.ndarray,
-                model: OnboardModel, m_start: float, m_floor: float) -> tuple[np.ndarray, np.ndarray]:
-    """Integrate dm/dV = -T/(Isp g0 Vdot(V, m)) along the grid (Heun).
+                model: OnboardModel, m_start: float, m_floor: float) -> tuple[np.ndarray, np.ndarray, list]:
+    """Integrate dm/dV = -T/(Isp g0 Vdot(V, m)) along the grid (Heun): mass and Vdot at the grid
+    points, and the predictor masses (at points 1 to n-1), which the march reads Vdot at too.
 
     ``levels[k, j]`` are trial masses at grid point j (increasing in k) and ``m_vdot[k, j]``
-    the solved m*Vdot there, which is nearly linear in m between close levels. (A recurrence
-    along V: plain floats, the level found by bisection.)
+    the solved m*Vdot there, which is nearly linear in m between close levels: Vdot = A/m + B
+    in each interval (the end ones extended). A recurrence along V: plain floats, the interval
+    found by comparison (three levels) or bisection.
     """
     n = v.size
-    lv = levels.T.tolist()
-    cols = m_vdot.T.tolist()
+    slope = (m_vdot[1:] - m_vdot[:-1]) / (levels[1:] - levels[:-1])  # B per interval and grid point
+    intercept = (m_vdot[:-1] - slope * levels[:-1]).tolist()  # A
+    slope = slope.tolist()
     flow = (thrust / (model.isp * model.g0)).tolist()
     dv = np.diff(v).tolist()
-    last = levels.shape[0] - 2
-    search = bisect.bisect_right
-
-    def accel(j: int, m: float) -> float:
-        lj, col = lv[j], cols[j]
-        k = search(lj, m, 1, last + 1) - 1  # the interval [lj[k], lj[k+1]] holding m (end ones beyond)
-        return (col[k] + (col[k + 1] - col[k]) * ((m - lj[k]) / (lj[k + 1] - lj[k]))) / m
-
+    floor_a = MIN_MARCH_ACCELERATION
     mass = [0.0] * n
     vdot = [0.0] * n
+    predicted = [0.0] * (n - 1)
     m = m_start
-    for j in range(n):
-        mass[j] = m
-        a = accel(j, m)
-        vdot[j] = a
-        if j + 1 < n:
-            rate = flow[j] / (MIN_MARCH_ACCELERATION if MIN_MARCH_ACCELERATION > a else a)  # max(), NaN kept
+    if levels.shape[0] == 3:  # one inner level: the interval is a comparison (inlined: the hot loop)
+        inner = levels[1].tolist()
+        a_lo, a_hi = intercept
+        b_lo, b_hi = slope
+        a = a_hi[0] / m + b_hi[0] if m >= inner[0] else a_lo[0] / m + b_lo[0]
+        for j in range(n - 1):
+            mass[j] = m
+            vdot[j] = a
+            rate = flow[j] / (floor_a if floor_a > a else a)  # max(), NaN kept
             m_pred = m - rate * dv[j]
             m_pred = m_floor if m_floor > m_pred else m_pred
-            a2 = accel(j + 1, m_pred)
-            rate2 = flow[j + 1] / (MIN_MARCH_ACCELERATION if MIN_MARCH_ACCELERATION > a2 else a2)
+            predicted[j] = m_pred
+            i = j + 1
+            a2 = a_hi[i] / m_pred + b_hi[i] if m_pred >= inner[i] else a_lo[i] / m_pred + b_lo[i]
+            rate2 = flow[i] / (floor_a if floor_a > a2 else a2)
             m = m - 0.5 * (rate + rate2) * dv[j]
             m = m_floor if m_floor > m else m
-    return np.array(mass), np.array(vdot)
+            a = a_hi[i] / m + b_hi[i] if m >= inner[i] else a_lo[i] / m + b_lo[i]
+    else:
+        rows = levels.T.tolist()
+        last = levels.shape[0] - 1
+        search = bisect.bisect_right
+
+        def accel(j: int, m: float) -> float:
+            k = search(rows[j], m, 1, last) - 1  # the interval [l_k, l_k+1] holding m (end ones beyond)
+            return intercept[k][j] / m + slope[k][j]
+
+        a = accel(0, m)
+        for j in range(n - 1):
+            mass[j] = m
+            vdot[j] = a
+            rate = flow[j] / (floor_a if floor_a > a else a)  # max(), NaN kept
+            m_pred = m - rate * dv[j]
+            m_pred = m_floor if m_floor > m_pred else m_pred
+            predicted[j] = m_pred
+            a2 = accel(j + 1, m_pred)
+            rate2 = flow[j + 1] / (floor_a if floor_a > a2 else a2)
+            m = m - 0.5 * (rate + rate2) * dv[j]
+            m = m_floor if m_floor > m else m
+            a = accel(j + 1, m)
+    mass[n - 1] = m
+    vdot[n - 1] = a
+    return np.array(mass), np.array(vdot), predicted
 
 
-def _solve_levels(model: OnboardModel, v: np.ndarray, h: np.ndarray, hp: np.ndarray,
-                  levels: np.ndarray, guess: np.ndarray | None = None) -> FlightCondition:
-    """Quasi-steady solve (full thrust) at every (mass level, grid point), all in one solve."""
-    shape = levels.shape
-    return quasi_steady(model, np.broadcast_to(v, shape), np.broadcast_to(h, shape), np.broadcast_to(hp, shape),
-                        levels, model.thrust, guess=guess)
+@dataclass(frozen=True)
+class _Grid:
+    """The velocity grid of the profiles of one re-plan (their knots do not change) and the index that
+    repeats it for several mass levels (level-major, as ``levels.ravel()``)."""
+
+    v: np.ndarray
+    thrust: np.ndarray  # full thrust at every grid point
+    basis: ProfileBasis  # h, h', h'' of the profiles on it
+
+    def rows(self, k: int) -> np.ndarray:
+        return np.tile(np.arange(self.v.size), k)
+
+
+def _grid(profile: Profile, model: OnboardModel, n: int, replan: "Replan | None") -> _Grid:
+    knots = profile.knots
+    if replan is not None and knots in replan.grids:
+        return replan.grids[knots]
+    v = velocity_grid(profile, n)
+    grid = _Grid(v, np.full(v.shape, model.thrust), ProfileBasis(knots, v))
+    if replan is not None:
+        replan.grids[knots] = grid
+    return grid
+
+
+def _rows(air: _Air, idx: np.ndarray) -> _Air:
+    return _Air(air.half_rho[idx], air.sound[idx], air.g[idx], air.g_n[idx], air.r[idx])
 
 
 def _vdot_between_levels(levels: np.ndarray, m_vdot: np.ndarray, masses: np.ndarray) -> np.ndarray:
     """Vdot at ``masses`` (rows, per grid point) from m*Vdot solved at ``levels``: linear in m
     between the two levels around each mass (extended beyond the end levels), a Newton start."""
-    k = np.clip((masses[:, None, :] >= levels[None, 1:-1, :]).sum(axis=1), 0, levels.shape[0] - 2)
-    m_lo, m_hi = np.take_along_axis(levels, k, 0), np.take_along_axis(levels, k + 1, 0)
-    f_lo, f_hi = np.take_along_axis(m_vdot, k, 0), np.take_along_axis(m_vdot, k + 1, 0)
+    if levels.shape[0] == 3:
+        k = (masses >= levels[1]).astype(np.intp)
+    else:
+        k = np.clip((masses[:, None, :] >= levels[None, 1:-1, :]).sum(axis=1), 0, levels.shape[0] - 2)
+    col = np.arange(levels.shape[1])
+    m_lo, m_hi = levels[k, col], levels[k + 1, col]
+    f_lo, f_hi = m_vdot[k, col], m_vdot[k + 1, col]
     return (f_lo + (f_hi - f_lo) * (masses - m_lo) / (m_hi - m_lo)) / masses
+
+
+def _coarse_march(model: OnboardModel, grid: _Grid, hp: np.ndarray, air: _Air, levels: np.ndarray, m_start: float,
+                  m_floor: float, last: tuple | None) -> tuple[list[np.ndarray], np.ndarray]:
+    """The first mass march of each profile (rows of ``hp``; ``air`` for their points, profile-major),
+    between the five coarse levels: their m*Vdot solved where the march reads it (each point's
+    level interval and the next ones either side), not on every level.
+
+    ``last`` = (Vdot, mass path) of the previous evaluation on the same grid: its path says
+    which intervals this march will read, its Vdot starts the Newton iterations. Each point is
+    solved independently, so this gives the march of a solve on every level (the levels an
+    interval needs are added, and the march repeated, when it reads one not solved).
+    Returns the mass paths and m*Vdot on the levels, (profile, level, point) (NaN where not solved)."""
+    n_prof, n = hp.shape
+    k_max = levels.size - 2
+    rows = np.arange(levels.size)[:, None]
+    if last is None:
+        need = np.ones((n_prof, levels.size, n), dtype=bool)
+        guess = None
+    else:
+        vdot_last, path = last
+        lo = np.clip(np.searchsorted(levels, COARSE_PATH_MARGIN[0] * path, "right") - 1, 0, k_max)
+        hi = np.clip(np.searchsorted(levels, COARSE_PATH_MARGIN[1] * path, "right") - 1, 0, k_max)
+        need = np.broadcast_to((rows >= lo) & (rows <= hi + 1), (n_prof, levels.size, n))
+        guess = np.broadcast_to(vdot_last, need.shape).ravel()
+    solved = np.full((n_prof, levels.size, n), np.nan)
+    masses: list[np.ndarray] = [np.empty(0)] * n_prof
+    todo = need
+    pending = list(range(n_prof))  # profiles whose march is not final yet
+    for attempt in range(4):  # the third attempt solves every level left
+        flat = np.flatnonzero(todo.ravel())
+        j = flat % n
+        point = (flat // (levels.size * n)) * n + j  # the profile's grid point, profile-major
+        m = levels[(flat // n) % levels.size]
+        start = None
+        if guess is not None:
+            start = guess[flat]
+            start = np.where(np.isnan(start), grid.thrust[j] / m, start)  # not solved last time: cold
+        solved.ravel()[flat] = m * solve_flat(model, _rows(air, point), grid.v[j], hp.ravel()[point], m,
+                                              grid.thrust[j], guess=start)
+        todo = np.zeros(solved.shape, dtype=bool)
+        for p in pending:
+            mass, _, predicted = _march_mass(grid.v, np.broadcast_to(levels[:, None], (levels.size, n)), solved[p],
+                                             grid.thrust, model, m_start, m_floor)
+            masses[p] = mass
+            # the intervals the march read: at each mass, and at each predictor mass (one point on)
+            at = np.concatenate([mass, predicted])
+            col = np.concatenate([np.arange(n), np.arange(1, n)])
+            ok = np.isfinite(at)
+            k = np.clip(np.searchsorted(levels, at[ok], "right") - 1, 0, k_max)
+            col = col[ok]
+            missing = ~(np.isfinite(solved[p, k, col]) & np.isfinite(solved[p, k + 1, col]))
+            if missing.any():
+                # the mass only falls along the march: from the first point that read a level not
+                # solved on, solve every level up to that interval's upper one
+                first = int(col[missing].min())
+                top = int(k[missing & (col == first)].max()) + 1
+                todo[p] = ((rows <= top) & (np.arange(n) >= first)) if attempt < 2 else True
+        todo &= np.isnan(solved)  # (a level solved as NaN has nothing more to solve)
+        pending = [p for p in pending if todo[p].any()]
+        if not pending:
+            return masses, solved
+    raise AssertionError("unreachable: the last attempt solved every level")
 
 
 @dataclass
@@ -169,8 +287,9 @@ class Replan:
     Warm starts change a solution only within the solver's tolerance (1e-9 relative)."""
 
     evaluations: dict = field(default_factory=dict)
-    coarse: tuple | None = None  # (grid, levels, Vdot) of the last five-level solve
-    dynamic: tuple | None = None  # (grid, Vdot) of the last solve with V gamma_dot
+    coarse: tuple | None = None  # (grid, levels, Vdot or NaN, mass path) of the last five-level march
+    dynamic: tuple | None = None  # (grid, Vdot with V gamma_dot less Vdot without) of the last profile
+    grids: dict = field(default_factory=dict)  # velocity grids by profile knots
 
 
 def _same_grid(saved: tuple | None, v: np.ndarray, levels: np.ndarray | None = None) -> bool:
@@ -196,66 +315,114 @@ def evaluate(profile: Profile, model: OnboardModel, m_start: float, targets: Tar
     return _evaluate(profile, model, m_start, targets, None)
 
 
+def evaluate_many(profiles: list[Profile], model: OnboardModel, m_start: float, targets: Targets,
+                  replan: Replan) -> list[Evaluation]:
+    """:func:`evaluate` of each of ``profiles`` (the same knots), those not yet in ``replan`` in one
+    batch of solves."""
+    keys = [(p, m_start, targets) for p in profiles]
+    todo = list(dict.fromkeys(k for k in keys if k not in replan.evaluations))
+    if todo:
+        for key, ev in zip(todo, _evaluate_many([k[0] for k in todo], model, m_start, targets, replan)):
+            replan.evaluations[key] = ev
+    return [replan.evaluations[k] for k in keys]
+
+
 def _evaluate(profile: Profile, model: OnboardModel, m_start: float, targets: Targets,
               replan: Replan | None) -> Evaluation:
+    return _evaluate_many([profile], model, m_start, targets, replan)[0]
+
+
+def _evaluate_many(profiles: list[Profile], model: OnboardModel, m_start: float, targets: Targets,
+                   replan: Replan | None) -> list[Evaluation]:
+    """:func:`evaluate` of several profiles with the same knots, their solves done together
+    (each point is solved independently: the same values as one at a time)."""
     q_max = targets.q_max
-    v = velocity_grid(profile, targets.grid_points)
-    h = profile.h(v)
-    hp = profile.dh(v)
+    grid = _grid(profiles[0], model, targets.grid_points, replan)
+    v, n, n_prof = grid.v, grid.v.size, len(profiles)
+    values = np.stack([grid.basis.values(p) for p in profiles], axis=1)  # (h, h', h''), profile, point
+    h, hp, hpp = values
+    air = _air(model, np.tile(v, n_prof), h.ravel())  # the altitude terms, shared by every solve
     m_lo = MASS_FLOOR_FRACTION * model.m0
-    coarse = np.broadcast_to(np.geomspace(m_lo, max(m_start, 1.01 * m_lo), COARSE_MASS_LEVELS)[:, None],
-                             (COARSE_MASS_LEVELS, v.size))
+    coarse_levels = np.geomspace(m_lo, max(m_start, 1.01 * m_lo), COARSE_MASS_LEVELS)
+    coarse = np.broadcast_to(coarse_levels[:, None], (COARSE_MASS_LEVELS, n))
     warm = replan is not None and _same_grid(replan.coarse, v, coarse)
-    fc = _solve_levels(model, v, h, hp, coarse, guess=replan.coarse[2] if warm else None)
+    masses, solved_all = _coarse_march(model, grid, hp, air, coarse_levels, m_start, m_lo,
+                                       replan.coarse[2:] if warm else None)
     if replan is not None:
-        replan.coarse = (v, coarse, fc.vdot)
-    thrust = np.full(v.shape, model.thrust)
-    levels, solved = coarse, coarse * fc.vdot  # m*Vdot, the Newton start of the next solve
-    mass, _ = _march_mass(v, levels, solved, thrust, model, m_start, m_lo)
-    on_ab = np.zeros(v.shape, dtype=bool)
-    v_a = v_b = g_c = math.nan
+        replan.coarse = (v, coarse, solved_all[0] / coarse, masses[0])
+    mass = np.stack(masses)
+    levels = np.broadcast_to(coarse, solved_all.shape)
+    solved = solved_all
+    n_lev = len(MASS_BRACKET)
+    point = (np.arange(n_prof)[:, None, None] * n + np.arange(n)[None, None, :]
+             + np.zeros((1, n_lev, 1), dtype=np.intp)).ravel()  # (profile, level, point) -> profile's point
+    j_fine = point % n
+    air_fine, v_fine, hp_fine, t_fine = _rows(air, point), v[j_fine], hp.ravel()[point], grid.thrust[j_fine]
+    middle = (np.arange(n_prof)[:, None] * n_lev * n + n + np.arange(n)[None, :]).ravel()  # the middle level's entries
+    v_all, t_all = np.tile(v, n_prof), np.tile(grid.thrust, n_prof)
+    bracket = np.array(MASS_BRACKET)[None, :, None]
+    floor = m_lo * np.array([1.0, 1.01, 1.02])[None, :, None]
+    on_ab = np.zeros((n_prof, n), dtype=bool)
+    ab = [(math.nan, math.nan, math.nan)] * n_prof  # (V_A, V_B, gamma_c) per profile
     for _ in range(2):  # the second pass re-marches with A-B found at the refined mass
-        fine = np.maximum(mass[None, :] * np.array(MASS_BRACKET)[:, None], m_lo * np.array([1.0, 1.01, 1.02])[:, None])
-        fc = _solve_levels(model, v, h, hp, fine, guess=_vdot_between_levels(levels, solved, fine))
-        levels, solved = fine, fine * fc.vdot
+        fine = np.maximum(mass[:, None, :] * bracket, floor)
+        guess = np.concatenate([_vdot_between_levels(levels[p], solved[p], fine[p]).ravel() for p in range(n_prof)])
+        guess = np.where(np.isnan(guess), t_fine / fine.ravel(), guess)  # a coarse level not solved: cold
+        vdot = solve_flat(model, air_fine, v_fine, hp_fine, fine.ravel(), t_fine, guess=guess)
+        levels, solved = fine, fine * vdot.reshape(fine.shape)
+        fc = flight_condition(model, v_all, h.ravel(), hp.ravel(), fine[:, 1].ravel(), t_all, vdot[middle], air=air)
+        exact_q, gamma_i = fc.q.reshape(n_prof, n), fc.gamma_i.reshape(n_prof, n)
         m_vdot = solved.copy()
-        thrust = np.full(v.shape, model.thrust)
-        exact_q = fc.q[1]
-        on_ab = np.zeros(v.shape, dtype=bool)
-        over = exact_q > q_max
-        if over.any():
-            ia = int(np.argmax(over))
-            ib = len(over) - 1 - int(np.argmax(over[::-1]))
-            g_c = float(fc.gamma_i[1, ia])
-            seg = slice(ia, ib + 1)
-            _, hp_q, vdot_q, _, _, t_q = q_boundary_flight(model, np.broadcast_to(v[seg], (3, ib + 1 - ia)),
-                                                           fine[:, seg], g_c, q_max)
-            ok = np.all((hp_q > 0) & (vdot_q > 0) & (t_q <= model.thrust), axis=0)
-            m_vdot[:, seg] = np.where(ok, fine[:, seg] * vdot_q, m_vdot[:, seg])
-            thrust[seg] = np.where(ok, t_q[1], model.thrust)  # the throttled thrust of Eq. (25)
-            on_ab[seg] = ok
-            v_a, v_b = float(v[ia]), float(v[ib])
-        mass, vdot = _march_mass(v, fine, m_vdot, thrust, model, m_start, m_lo)
-    feasible_pt = fc.feasible[1]
+        thrust = np.tile(grid.thrust, (n_prof, 1))
+        on_ab = np.zeros((n_prof, n), dtype=bool)
+        next_mass, vdots = [], []
+        for p in range(n_prof):
+            over = exact_q[p] > q_max
+            ab[p] = (math.nan, math.nan, math.nan)
+            if over.any():
+                ia = int(np.argmax(over))
+                ib = n - 1 - int(np.argmax(over[::-1]))
+                g_c = float(gamma_i[p, ia])
+                seg = slice(ia, ib + 1)
+                _, hp_q, vdot_q, _, _, t_q = q_boundary_flight(model, np.broadcast_to(v[seg], (3, ib + 1 - ia)),
+                                                               fine[p, :, seg], g_c, q_max)
+                ok = np.all((hp_q > 0) & (vdot_q > 0) & (t_q <= model.thrust), axis=0)
+                m_vdot[p, :, seg] = np.where(ok, fine[p, :, seg] * vdot_q, m_vdot[p, :, seg])
+                thrust[p, seg] = np.where(ok, t_q[1], model.thrust)  # the throttled thrust of Eq. (25)
+                on_ab[p, seg] = ok
+                ab[p] = (float(v[ia]), float(v[ib]), g_c)
+            m_p, vdot_p, _ = _march_mass(v, fine[p], m_vdot[p], thrust[p], model, m_start, m_lo)
+            next_mass.append(m_p)
+            vdots.append(vdot_p)
+        mass, vdot = np.stack(next_mass), np.stack(vdots)
+    feasible_pt = fc.feasible.reshape(n_prof, n)
     q = np.where(on_ab, q_max, exact_q)
-    feasible = bool(np.all(feasible_pt | on_ab) and mass[-1] > m_lo)
-    J = float(mass[-1] / model.m0)
-    penalty = 0.0
+    penalty = np.zeros(n_prof)
     if targets.gimbal_penalty > 0.0:
         # the quasi-steady J ignores V gamma_dot (Appendix B); a profile whose Eq. (17) gimbal
         # demand, with gamma_dot, leaves [theta_min, theta_max] cannot be flown: penalise it
+        # Newton start: this profile's quasi-steady Vdot plus the V gamma_dot correction the last
+        # profile needed (nearby profiles, the same grid)
         warm = replan is not None and _same_grid(replan.dynamic, v)
-        dyn = quasi_steady(model, v, h, hp, mass, thrust, hpp=profile.d2h(v), guess=replan.dynamic[1] if warm else vdot)
+        start = vdot + replan.dynamic[1] if warm else vdot
+        a_dyn = solve_flat(model, air, v_all, hp.ravel(), mass.ravel(), thrust.ravel(), hpp.ravel(), guess=start.ravel())
+        dyn = flight_condition(model, v_all, h.ravel(), hp.ravel(), mass.ravel(), thrust.ravel(), a_dyn, hpp.ravel(), air)
         if replan is not None:
-            replan.dynamic = (v, dyn.vdot)
+            replan.dynamic = (v, a_dyn[:n] - vdot[0])
         top, bottom = targets.theta_max - targets.gimbal_margin, targets.theta_min + targets.gimbal_margin
-        excess = np.maximum(dyn.theta_t - top, 0.0) + np.maximum(bottom - dyn.theta_t, 0.0)
-        excess = np.where(on_ab, 0.0, np.where(dyn.feasible, excess, 1.0))
-        penalty = targets.gimbal_penalty * float(_trapezoid(excess, v) / (v[-1] - v[0]))
+        theta, dyn_ok = dyn.theta_t.reshape(n_prof, n), dyn.feasible.reshape(n_prof, n)
+        excess = np.maximum(theta - top, 0.0) + np.maximum(bottom - theta, 0.0)
+        excess = np.where(on_ab, 0.0, np.where(dyn_ok, excess, 1.0))
+        penalty = targets.gimbal_penalty * (_trapezoid(excess, v, axis=1) / (v[-1] - v[0]))
     # points with no quasi-steady solution at all (e.g. a profile that would need gamma_i > 90
     # deg): a graded cost, so that an optimiser started there finds its way out
-    penalty += float(np.count_nonzero(~(feasible_pt | on_ab))) / v.size
-    return Evaluation(J, penalty, feasible, v, h, vdot, mass, thrust, q, on_ab, v_a, v_b, g_c)
+    penalty = penalty + np.count_nonzero(~(feasible_pt | on_ab), axis=1) / n
+    out = []
+    for p in range(n_prof):
+        feasible = bool(np.all(feasible_pt[p] | on_ab[p]) and mass[p, -1] > m_lo)
+        out.append(Evaluation(float(mass[p, -1] / model.m0), float(penalty[p]), feasible, v, h[p], vdot[p], mass[p],
+                              thrust[p], q[p], on_ab[p], *ab[p]))
+    return out
 
 
 def sensitivities(profile: Profile, model: OnboardModel, ev: Evaluation) -> tuple[float, float]:
@@ -321,20 +488,25 @@ def _penalty_gradient(start, m_start, model, targets, h1, h1p, base: Evaluation,
     if targets.gimbal_penalty <= 0.0:
         return 0.0, 0.0
     d1, d2 = PENALTY_DIFFERENCE_FRACTION * targets.step_h1, PENALTY_DIFFERENCE_FRACTION * targets.step_h1p
-    e1 = evaluate(build_profile(start, targets, h1 + d1, h1p), model, m_start, targets, replan)
-    e2 = evaluate(build_profile(start, targets, h1, h1p + d2), model, m_start, targets, replan)
+    e1, e2 = evaluate_many(_difference_profiles(start, targets, h1, h1p), model, m_start, targets,
+                           replan if replan is not None else Replan())
     return (e1.penalty - base.penalty) / d1, (e2.penalty - base.penalty) / d2
+
+
+def _difference_profiles(start: Start, targets: Targets, h1: float, h1p: float) -> list[Profile]:
+    """The profiles of the penalty's forward differences at (h_1, h_1')."""
+    d1, d2 = PENALTY_DIFFERENCE_FRACTION * targets.step_h1, PENALTY_DIFFERENCE_FRACTION * targets.step_h1p
+    return [build_profile(start, targets, h1 + d1, h1p), build_profile(start, targets, h1, h1p + d2)]
 
 
 def best_start(start: Start, m_start: float, model: OnboardModel, targets: Targets,
                candidates: list[tuple[float, float]], replan: Replan | None = None) -> tuple[float, float]:
     """The candidate (h_1, h_1') with the highest cost: warm starts can be infeasible."""
-    scored = []
-    for h1, h1p in candidates:
-        h1, h1p = _clip(start, targets, h1, h1p)
-        ev = evaluate(build_profile(start, targets, h1, h1p), model, m_start, targets, replan)
-        scored.append((ev.cost, h1, h1p))
-    _, h1, h1p = max(scored)
+    points = [_clip(start, targets, h1, h1p) for h1, h1p in candidates]
+    profiles = [build_profile(start, targets, h1, h1p) for h1, h1p in points]
+    # one batch of solves (the penalty's differences of all of them would cost more than they save)
+    evaluations = evaluate_many(profiles, model, m_start, targets, replan if replan is not None else Replan())
+    _, h1, h1p = max((ev.cost, h1, h1p) for ev, (h1, h1p) in zip(evaluations, points))
     return h1, h1p
 
 
@@ -370,7 +542,10 @@ def optimise_signum(start: Start, m_start: float, model: OnboardModel, targets: 
                 converged = True  # pinned on the constraints, or oscillating about the optimum
                 break
             prof = build_profile(start, targets, n1, n2)
-            ev = evaluate(prof, model, m_start, targets, replan)
+            # with the penalty's differences there, which the next iteration needs if this point is
+            # taken: one batch of solves (each profile's values as if evaluated alone)
+            batch = [prof] + (_difference_profiles(start, targets, n1, n2) if targets.gimbal_penalty > 0.0 else [])
+            ev = evaluate_many(batch, model, m_start, targets, replan)[0]
             history.append((n1, n2, ev.cost))
             visited.append((n1, n2))
             if ev.cost < best.evaluation.cost - targets.tolerance:
