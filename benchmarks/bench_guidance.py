@@ -2,7 +2,7 @@
 
 Usage::
 
-    python benchmarks/bench_guidance.py [--repeat 7] [--steps 500] [--fly]
+    python benchmarks/bench_guidance.py [--repeat 7] [--steps 500] [--fly] [--vehicle both] [--tree DIR]
 
 Re-plan: ``GuidanceComputer.plan`` (multi-start choice + optimiser, Appendix B) in both modes,
 ``paper`` (SIGNUM steps, Eq. B3) and ``scipy`` (L-BFGS-B), from representative states:
@@ -27,6 +27,9 @@ Two vehicles are benchmarked (``--vehicle``):
 - ``defaults``: ``VehicleParams()`` and ``GuidanceSettings()`` as they are now, the states always
   from such a fresh flight (fixed states of another vehicle would not be on its path). Skipped
   when the defaults equal the pinned vehicle and settings.
+
+``--tree DIR`` times the guidance of another checkout (e.g. a worktree of an older commit) with
+this script's cases: its ``fmus`` package is imported instead of this one's.
 """
 from __future__ import annotations
 
@@ -40,7 +43,17 @@ import sys
 import time
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+def _tree() -> Path:
+    """The checkout whose fmus package is timed: ``--tree DIR`` (read before the imports) or this one."""
+    for k, arg in enumerate(sys.argv):
+        if arg == "--tree" and k + 1 < len(sys.argv):
+            return Path(sys.argv[k + 1]).resolve()
+        if arg.startswith("--tree="):
+            return Path(arg.split("=", 1)[1]).resolve()
+    return Path(__file__).resolve().parents[1]
+
+
+sys.path.insert(0, str(_tree()))
 
 from fmus.common.units import DEG, FT, LBF, PSF, SLUG  # noqa: E402
 from fmus.guidance.computer import GuidanceComputer, GuidanceSettings, Navigation, Phase  # noqa: E402
@@ -202,18 +215,25 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--fly", action="store_true", help="0ffa4e1 vehicle: take the states from a fresh closed-loop flight")
     ap.add_argument("--vehicle", choices=("0ffa4e1", "defaults", "both"), default="both",
                     help="the pinned vehicle of commit 0ffa4e1, the current defaults, or both (default)")
+    ap.add_argument("--m0", type=float, help="defaults section: this initial mass (slug) instead of the default")
+    ap.add_argument("--wing-area", type=float, help="defaults section: this wing area (ft^2) instead of the default")
+    ap.add_argument("--tree", type=Path, help="time the fmus package of this checkout instead of this one's")
     args = ap.parse_args(argv)
+    print(f"guidance of {Path(sys.modules[GuidanceComputer.__module__].__file__).resolve().parents[2]}")
     pinned = settings_0ffa4e1()
     if args.vehicle in ("0ffa4e1", "both"):
         report("vehicle 0ffa4e1 (VEHICLE_0FFA4E1, settings_0ffa4e1)", onboard_model(VEHICLE_0FFA4E1, pinned),
                VEHICLE_0FFA4E1, pinned, None if args.fly else FIXED_STATES, args)
     if args.vehicle in ("defaults", "both"):
-        params, settings = VehicleParams(), GuidanceSettings()
+        changes = {k: v for k, v in (("m0", None if args.m0 is None else args.m0 * SLUG),
+                                     ("wing_area", None if args.wing_area is None else args.wing_area * FT**2)) if v is not None}
+        params, settings = VehicleParams(**changes), GuidanceSettings()
         if args.vehicle == "both" and params == VEHICLE_0FFA4E1 and settings == pinned:
             print("\ncurrent defaults: the same vehicle and settings as 0ffa4e1 (not repeated)")
         else:
             print()
-            report("current defaults (VehicleParams(), GuidanceSettings())", onboard_model(params, settings),
+            report(f"current defaults (VehicleParams({', '.join(f'{k}=...' for k in changes)}), GuidanceSettings())",
+                   onboard_model(params, settings),
                    params, settings, None, args)
     return 0
 
