@@ -62,6 +62,13 @@ def _csv_formats(signals: list[Signal]) -> list[str]:
     return ["%.17g"] + ["%d" if s.type in ("Integer", "Boolean") else "%.17g" for s in signals]
 
 
+def _write_csv_rows(f: Any, rows: np.ndarray, fmts: list[str]) -> None:
+    """``rows`` as CSV lines, as ``numpy.savetxt(f, rows, fmt=fmts, delimiter=",")`` writes them (the same
+    bytes), formatted from Python floats (``tolist``: no numpy scalar per value)."""
+    line = ",".join(fmts) + "\n"
+    f.write("".join([line % tuple(row) for row in rows.tolist()]))
+
+
 def _column(rows: np.ndarray, j: int, type_: str) -> np.ndarray:
     col = rows[:, j]
     return col.astype(np.int64) if type_ == "Integer" else col.astype(bool) if type_ == "Boolean" else col
@@ -112,7 +119,7 @@ def write_results(path: Path, rows: np.ndarray, signals: list[Signal], fmt: str 
     with open(path, "w", newline="") as f:
         f.write(csv_header(signals) + "\n")
         for i in range(0, rows.shape[0], CHUNK_ROWS):
-            np.savetxt(f, rows[i:i + CHUNK_ROWS], fmt=fmts, delimiter=",")
+            _write_csv_rows(f, rows[i:i + CHUNK_ROWS], fmts)
     return path
 
 
@@ -183,7 +190,7 @@ class Recorder:
 
     def _flush_csv(self) -> None:
         if self._pending:
-            np.savetxt(self._csv, self._chunk[: self._pending], fmt=self._fmts, delimiter=",")
+            _write_csv_rows(self._csv, self._chunk[: self._pending], self._fmts)
             self._pending = 0
         self._csv.flush()
 

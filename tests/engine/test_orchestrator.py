@@ -373,3 +373,21 @@ def test_fmpy_default_logger_still_works_after_a_run(build_dir: Path) -> None:
             f"simulate_ssp({str(build_dir / 'BoostAscent.ssp')!r}, stop_time=0.1, step_size=0.1)\n")
     done = subprocess.run([sys.executable, "-W", "ignore", "-c", code], capture_output=True, text=True, timeout=300)
     assert done.returncode == 0, (done.returncode, done.stderr[-2000:])
+
+
+def test_csv_rows_are_the_bytes_numpy_savetxt_writes() -> None:
+    """The recorder's CSV formatting (orchestrator.recording._write_csv_rows) writes what
+    ``numpy.savetxt`` wrote before it: 17 significant digits, integers and booleans as %d, nan/inf."""
+    import io
+
+    from orchestrator.recording import _write_csv_rows
+
+    rng = np.random.default_rng(1)
+    rows = rng.standard_normal((300, 12)) * 10.0 ** rng.integers(-300, 300, (300, 12))
+    rows[0, 0], rows[1, 1], rows[2, 2], rows[3, 3] = np.nan, np.inf, -np.inf, -0.0
+    rows[:, 5], rows[:, 6] = rng.integers(-3, 3, 300), rng.integers(0, 2, 300)
+    fmts = ["%.17g"] * 5 + ["%d", "%d"] + ["%.17g"] * 5
+    ours, numpy_s = io.StringIO(), io.StringIO()
+    _write_csv_rows(ours, rows, fmts)
+    np.savetxt(numpy_s, rows, fmt=fmts, delimiter=",")
+    assert ours.getvalue() == numpy_s.getvalue()
