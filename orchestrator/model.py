@@ -343,9 +343,28 @@ def _float_or_none(x: Any) -> Optional[float]:
 
 
 # -- resolution ------------------------------------------------------------------------------------
-def _read_component(system: System, name: str, problems: list[str]) -> Optional[ComponentModel]:
+#: modelDescriptions read (and validated) by fmpy, by the sha256 of their .fmu: a second load of the same
+#: FMU in a process (the supervised run's forked child, a campaign) does not parse it again
+_DESCRIPTIONS: dict[str, Any] = {}
+_DESCRIPTIONS_KEPT = 64
+
+
+def _model_description(path: Path) -> Any:
     from fmpy import read_model_description
 
+    from .fmu_cache import _digest
+
+    digest = _digest(path)
+    md = _DESCRIPTIONS.get(digest)
+    if md is None:
+        md = read_model_description(str(path), validate=True)
+        if len(_DESCRIPTIONS) >= _DESCRIPTIONS_KEPT:
+            _DESCRIPTIONS.pop(next(iter(_DESCRIPTIONS)))
+        _DESCRIPTIONS[digest] = md
+    return md
+
+
+def _read_component(system: System, name: str, problems: list[str]) -> Optional[ComponentModel]:
     comp = system.components[name]
     where = f"{system.ssd_file}: Component {name}/source"
     if not comp.fmu_path.is_file():
@@ -356,7 +375,7 @@ def _read_component(system: System, name: str, problems: list[str]) -> Optional[
         problems += [f"{where}: {p}" for p in unsafe]
         return None
     try:
-        md = read_model_description(str(comp.fmu_path), validate=True)
+        md = _model_description(comp.fmu_path)
     except Exception as e:  # fmpy raises plain Exceptions / ValidationError with problems
         detail = "; ".join(getattr(e, "problems", []) or [str(e)])
         problems.append(f"{where}: cannot read modelDescription of '{comp.source}': {detail}")
