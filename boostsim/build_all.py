@@ -24,6 +24,7 @@ returns the path it wrote (normally ``out_dir / target.name``).
 """
 from __future__ import annotations
 
+import functools
 import hashlib
 import json
 import os
@@ -78,6 +79,7 @@ def _file_hash(path: Path) -> str:
     return hashlib.sha256(path.read_bytes()).hexdigest()
 
 
+@functools.lru_cache(maxsize=None)  # once per process: every Python FMU target has the same one
 def _python_salt() -> str:
     """Interpreter and the packages baked into a Python FMU (their versions are recorded in it)."""
     from importlib.metadata import PackageNotFoundError, version
@@ -146,6 +148,7 @@ def ssp_target(name: str, ssd: PathLike, fmus: Mapping[str, str]) -> Target:
                   description=f"SSP from {ssd.relative_to(ROOT) if ssd.is_relative_to(ROOT) else ssd}")
 
 
+@functools.lru_cache(maxsize=None)  # once per process (it runs `cc --version`)
 def _c_salt() -> str:
     """The C compiler (path and ``--version``) and fmpy (its FMI 2.0 headers are compiled in)."""
     import shutil
