@@ -38,6 +38,8 @@ import pytest
 TESTS = Path(__file__).resolve().parents[1]
 ROOT = TESTS.parent
 STEP = 0.1
+#: steps of the C host flights (no stop conditions): 310 s, past the nominal cutoff near 298 s
+HOST_STEPS = 3100
 STATE = ("h", "V_i", "gamma_i", "m")  # the cutoff state compared between engines (Vehicle outputs)
 TYPE_CODE = {"Real": "r", "Integer": "i", "Boolean": "b"}  # host.c reference prefixes
 # Cutoff-state agreement expected between masters that are not bit-identical. Two effects set it:
@@ -574,7 +576,7 @@ def _main(argv: Sequence[str]) -> int:
             print(f"k={k:+d}: {differences(mission.at_cutoff(), base)}")
     else:
         gets = [f"Vehicle.{k}" for k in STATE] + ["Guidance.cutoff"]
-        args = chost_arguments(info, Path("Vehicle"), Path("Guidance"), Path("mission_connections.txt"), 2600, gets)
+        args = chost_arguments(info, Path("Vehicle"), Path("Guidance"), Path("mission_connections.txt"), HOST_STEPS, gets)
         print("host " + " ".join(args))
     return 0
 
