@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import functools
 import math
-from math import isfinite
+import sys
 from dataclasses import dataclass
 from typing import Any, Callable, Optional
 from xml.etree.ElementTree import Element, SubElement
@@ -114,20 +114,31 @@ class FmuAdapter(Fmi2Slave):
         value the checks refuse) takes the general path, which names the problem."""
         cached = self.__dict__.get("_real_setters")
         if cached is None or cached[1] != len(self.vars):  # (re)built when variables were registered
-            cached = self._real_setters = ({vr: (var.setter, self._bounds(var)) for vr, var in self.vars.items()
+            cached = self._real_setters = ({vr: (var.setter, *self._finite_bounds(var)) for vr, var in self.vars.items()
                                             if isinstance(var, Real)}, len(self.vars))
         plan = cached[0]
         try:
             items = [plan[vr] for vr in vrs]
-            ok = all(bounds is None or (isfinite(value) and (bounds[0] is None or not value < bounds[0])
-                                        and (bounds[1] is None or not value > bounds[1]))
-                     for (_, bounds), value in zip(items, values))
+            if len(items) != len(values):
+                raise TypeError
+            for (_, lo, hi), value in zip(items, values):
+                if not lo <= value <= hi:  # NaN, +-inf and values out of range fail (lo, hi are finite)
+                    raise TypeError
         except (KeyError, TypeError):
-            ok = False
-        if not ok or len(items) != len(values):
             return self._set_real_checked(vrs, values)
-        for (setter, _), value in zip(items, values):
+        for (setter, _, _), value in zip(items, values):
             setter(value)
+
+    def _finite_bounds(self, var: Any) -> tuple[float, float]:
+        """[lo, hi] a value set on ``var`` passes the fast check in: the declared range (each end at most the
+        largest finite float, so that NaN and +-inf fail too); [-inf, inf] if not checked (not an input or
+        parameter: only NaN takes the general path, which sets it as well)."""
+        bounds = self._bounds(var)
+        if bounds is None:
+            return -math.inf, math.inf
+        lo, hi = bounds
+        return (-sys.float_info.max if lo is None else max(float(lo), -sys.float_info.max),
+                sys.float_info.max if hi is None else min(float(hi), sys.float_info.max))
 
     def _bounds(self, var: Any) -> Optional[tuple[Optional[float], Optional[float]]]:
         """(min, max) a set value of ``var`` is checked against (None: not checked, not an input/parameter)."""
@@ -153,6 +164,7 @@ class FmuAdapter(Fmi2Slave):
     set_integer = _guard("fmi2SetInteger", _set_integer, lambda args: None)
     set_boolean = _guard("fmi2SetBoolean", Fmi2Slave.set_boolean, lambda args: None)
     set_string = _guard("fmi2SetString", Fmi2Slave.set_string, lambda args: None)
+
     def _get_real(self, vrs: list[int]) -> list[float]:
         """Fmi2Slave.get_real with the getters looked up once (a master reads every output every step)."""
         cached = self.__dict__.get("_real_getters")

@@ -47,20 +47,36 @@ def profile_command(model: OnboardModel, v: float, h: float, hp: float, hpp: flo
     flight_model.quasi_steady; a damped fixed point cycles where h'' makes dF/dVdot < -1).
     """
     g, g_n = _gravity(model, h, v)
+    # what does not depend on Vdot, once per command (the same operations as _lift_drag's per value)
+    half_rho = 0.5 * atmosphere.density(h, model.rho0, model.beta)
+    sound = atmosphere.speed_of_sound(h)
+    cl_sub, cl_sup, cl_hyp = model.lift_coefficients
+    wing_area, drag_area, v_surface = model.geometry.wing_area, model.drag_area, model.v_surface
+    asin, cos, sin, hypot, atan2 = math.asin, math.cos, math.sin, math.hypot, math.atan2
 
     def residual(vdot: float) -> tuple[float, float, bool]:
-        sin_gi = max(-1.0, min(1.0, hp * vdot / v))  # Eq. (15)
-        gi = math.asin(sin_gi)
-        cg = math.cos(gi)
-        vh = v * cg - model.v_surface
+        sin_gi = hp * vdot / v  # Eq. (15), clipped to [-1, 1] as max(-1, min(1, x)) does (NaN -> 1)
+        sin_gi = sin_gi if sin_gi < 1.0 else 1.0
+        sin_gi = sin_gi if sin_gi > -1.0 else -1.0
+        gi = asin(sin_gi)
+        cg = cos(gi)
+        vh = v * cg - v_surface
         vv = v * sin_gi
-        ve = math.hypot(vh, vv)
-        ge = math.atan2(vv, vh)
-        lift, drag = _lift_drag(model, h, ve)
+        ve = hypot(vh, vv)
+        ge = atan2(vv, vh)
+        if ve <= 1e-9:
+            lift = drag = 0.0
+        else:
+            q = half_rho * ve * ve
+            mach = ve / sound
+            cl = cl_sub if mach < 1.0 else (cl_sup if mach < 5.0 else cl_hyp)  # aero.lift_coefficient
+            lift, drag = q * wing_area * cl, q * drag_area
+        cos_rel, sin_rel = cos(ge - gi), sin(ge - gi)
         normal = (hpp * vdot * vdot - hp * vdot * vdot / v) / max(cg, 1e-6)  # V gamma_dot, Eq. (16)
-        arg = (m * normal + m * g_n * cg - lift * math.cos(ge - gi) + drag * math.sin(ge - gi)) / thrust
-        rel = math.asin(max(-1.0, min(1.0, arg)))
-        new = (thrust * math.cos(rel) - lift * math.sin(ge - gi) - drag * math.cos(ge - gi)) / m - g * sin_gi  # (18)
+        arg = (m * normal + m * g_n * cg - lift * cos_rel + drag * sin_rel) / thrust
+        clipped = arg if arg < 1.0 else 1.0
+        rel = asin(clipped if clipped > -1.0 else -1.0)
+        new = (thrust * cos(rel) - lift * sin_rel - drag * cos_rel) / m - g * sin_gi  # (18)
         return new - vdot, rel + gi, -1.0 <= arg <= 1.0  # theta_T of Eq. (17)
 
     def done(r: float, a: float) -> bool:

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import importlib.util
 import math
+import operator
 from dataclasses import fields
 
 from pythonfmu import DefaultExperiment
@@ -82,6 +83,8 @@ SETTINGS = {
     "gimbal_margin": ("rad", "deg", "Gimbal authority kept in reserve inside each limit when planning"),
     "theta_rate_max": ("rad/s", "deg/s", "Largest rate of the theta_T command (0 = unbounded, the paper)"),
 }
+#: the inputs' values in Navigation's field order, from the adapter's name -> value dict
+_NAVIGATION_ORDER = operator.itemgetter(*INPUTS)
 _ANGLE = (-math.pi / 2, math.pi / 2)
 #: physical range [min, max] (SI, None: unbounded) of inputs and settings, declared in the
 #: modelDescription and enforced when a value is set (the model parameters use the vehicle's)
@@ -175,8 +178,10 @@ class Guidance(FmuAdapter):
         return lambda: self._nav[name]
 
     def _nav_setter(self, name):
-        def setter(value):
-            self._nav[name] = self.check_finite(name, value)
+        nav = self._nav
+
+        def setter(value):  # set_real has checked the value (finite, in range) before any setter runs
+            nav[name] = float(value)
         return setter
 
     def _output_getter(self, attr, type_):
@@ -190,7 +195,7 @@ class Guidance(FmuAdapter):
         return lambda: float(getattr(self.cmd, attr))
 
     def _navigation(self, t: float) -> Navigation:
-        return Navigation(t, *(self._nav[name] for name in INPUTS))
+        return Navigation(t, *_NAVIGATION_ORDER(self._nav))
 
     def _warn(self, message: str) -> None:
         from pythonfmu.enums import Fmi2Status

@@ -60,7 +60,9 @@ class Segment:
         return self.h0, self.hp0, c, d
 
     def _s(self, v: np.ndarray) -> np.ndarray:
-        return (np.asarray(v, dtype=float) - self.v0) / (self.vf - self.v0)
+        if type(v) is not float:  # a Python float (a guidance step's V_i) stays one: the same IEEE operations
+            v = np.asarray(v, dtype=float)
+        return (v - self.v0) / (self.vf - self.v0)
 
     def h(self, v: np.ndarray) -> np.ndarray:
         w = self.vf - self.v0
@@ -157,10 +159,12 @@ class Profile:
         return self.segments[-1].vf
 
     def _pick(self, v: np.ndarray, method: str) -> np.ndarray:
-        v = np.asarray(v, dtype=float)
         if len(self.segments) == 1:
-            return getattr(self.segments[0], method)(v)
+            return getattr(self.segments[0], method)(v if type(v) is float else np.asarray(v, dtype=float))
         first, second = self.segments
+        if type(v) is float:  # one point: only its segment (np.where's pick; NaN takes the second)
+            return getattr(first if v <= first.vf else second, method)(v)
+        v = np.asarray(v, dtype=float)
         return np.where(v <= first.vf, getattr(first, method)(v), getattr(second, method)(v))
 
     def h(self, v: np.ndarray) -> np.ndarray:
