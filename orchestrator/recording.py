@@ -244,6 +244,42 @@ class Recorder:
         return {s.name: _column(rows, j, s.type) for j, s in enumerate(self.signals, start=1)}
 
 
+class MemoryRecorder:
+    """Record ``time`` and every signal in memory only (no spool, no file): for runs whose caller keeps
+    only what it computes from the result (a campaign's summary row), where a crash loses nothing
+    that :class:`Recorder`'s spool would save. The same :meth:`columns` and :attr:`time` as
+    :class:`Recorder`, bit for bit."""
+
+    def __init__(self) -> None:
+        self.signals: list[Signal] = []
+        self.rows = 0
+        self._data = np.zeros((0, 1))
+
+    def start(self, signals: list[Signal], n_steps: int, t0: float, t_end: float) -> None:
+        self.signals = signals
+        self.rows = 0
+        # n_steps rows (the initial one and the whole steps) + a shortened last step, as Session.run counts
+        self._data = np.empty((n_steps + 1, len(signals) + 1))
+
+    def observe(self, t: float, values: np.ndarray) -> None:
+        row = self._data[self.rows]
+        row[0] = t
+        row[1:] = values
+        self.rows += 1
+
+    def finish(self, status: str) -> None:
+        pass
+
+    @property
+    def time(self) -> np.ndarray:
+        return self._data[:self.rows, 0]
+
+    def columns(self) -> dict[str, np.ndarray]:
+        """Signal name -> recorded values (Integer/Boolean as their numeric types)."""
+        rows = self._data[:self.rows]
+        return {s.name: _column(rows, j, s.type) for j, s in enumerate(self.signals, start=1)}
+
+
 class ProgressBar:
     """A ``rich.progress`` bar over simulated time."""
 

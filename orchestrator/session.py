@@ -18,7 +18,7 @@ from .api import RunResult, _stop_checks, check_settings, load
 from .execution import Execution, FmuCallError
 from .master import ALGORITHMS, master_order, step_count, step_times
 from .model import Assignment, Overrides, SystemModel, resolve
-from .recording import Recorder
+from .recording import MemoryRecorder
 from .ssp import System
 
 PathLike = Union[str, Path]
@@ -93,7 +93,7 @@ class Session:
         steps = step_times(system.start_time, t_end, h)
         n_steps = step_count(system.start_time, t_end, h) + 1
         master_step = ALGORITHMS[self.algorithm]
-        recorder = Recorder()
+        recorder = MemoryRecorder()  # a campaign keeps only its summary: no spool file per step
         wall0 = time.perf_counter()
         loop0 = loop_fmu0 = None
         status, reason, done = "ok", "stop time", 0

@@ -41,7 +41,7 @@ SUMMARY_COLUMNS = ("t_cutoff_s", "h_cutoff_ft", "V_cutoff_fps", "gamma_i_cutoff_
                    "replans", "steps")
 #: per-run values computed from the recorded signals (see :func:`flight_extras`)
 EXTRA_COLUMNS = ("q_limit_psf", "q_over_limit_s", "throttle_floor_s", "gimbal_limit_s")
-TIMING_COLUMNS = ("run_id", "wall_s", "worker", "fresh_instance")
+TIMING_COLUMNS = ("run_id", "wall_s", "cpu_s", "worker", "fresh_instance")
 GIMBAL_TOL = 1e-9  # rad: "at the limit"
 THROTTLE_TOL = 1e-9
 
@@ -135,7 +135,7 @@ def fly(run_id: int, values: dict[str, float]) -> dict[str, Any]:
     """One run on this worker (the task): its table row and timing."""
     from boostsim import mission
 
-    t0 = time.perf_counter()
+    t0, cpu0 = time.perf_counter(), time.process_time()
     session = _plugin().session
     fresh_before = session.instantiations
     params = mission.used_parameters(session.system, values)
@@ -145,7 +145,8 @@ def fly(run_id: int, values: dict[str, float]) -> dict[str, Any]:
     row: dict[str, Any] = {"run_id": run_id, "outcome": outcome, "reason": reason, **values}
     row.update({k: summary.get(k) for k in SUMMARY_COLUMNS})
     row.update(flight_extras(result, params))
-    timing = {"run_id": run_id, "wall_s": time.perf_counter() - t0, "worker": f"{os.uname().nodename}:{os.getpid()}",
+    timing = {"run_id": run_id, "wall_s": time.perf_counter() - t0, "cpu_s": time.process_time() - cpu0,
+              "worker": f"{os.uname().nodename}:{os.getpid()}",
               "fresh_instance": session.instantiations > fresh_before}
     return {"row": row, "timing": timing}
 

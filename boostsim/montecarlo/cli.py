@@ -89,7 +89,7 @@ def main(args: argparse.Namespace, ssp: Path) -> int:
     md = report.make(c.out)
     counts = ", ".join(f"{k} {v}" for k, v in result.counts.items() if v)
     print(f"{sum(result.counts.values())} runs in {result.table} ({counts}); {result.flown} flown now in "
-          f"{result.wall_s:.1f} s on {result.workers} workers")
+          f"{result.wall_s:.1f} s on {result.workers} worker{'s' if result.workers != 1 else ''}")
     print(f"report: {md}")
     if result.interrupted:
         print(f"interrupted: continue with --resume --out {c.out}", file=sys.stderr)

@@ -103,4 +103,6 @@ def test_session_reuse_is_bit_identical_to_fresh_runs(built: Path, name: str):
     for a, b in zip(fresh + [fresh[0]], reused + [again]):
         assert a.status == b.status == "ok" and a.stop_reason == b.stop_reason
         assert np.array_equal(a.time, b.time)
-        assert all(np.array_equal(a.signals[k], b.signals[k]) for k in a.signals)
+        assert a.signals.keys() == b.signals.keys()
+        assert all(a.signals[k].dtype == b.signals[k].dtype and np.array_equal(a.signals[k], b.signals[k])
+                   for k in a.signals)

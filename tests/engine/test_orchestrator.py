@@ -344,6 +344,24 @@ def test_fmu_validation_via_fmpy(ramp_fmus: Path) -> None:
     assert problems and all(p.startswith("Source.fmu: ") for p in problems)  # pythonfmu omits InitialUnknowns
 
 
+@pytest.mark.parametrize("stop_time", [1.0, 1.05])  # 1.05: a shortened last step (one more row)
+def test_session_runs_equal_orchestrator_run(ssd: Path, stop_time: float) -> None:
+    """A campaign's Session (FMUs reset between runs, results in memory) gives what orchestrator.run gives:
+    the same time, the same signals with the same types."""
+    from orchestrator.session import Session
+
+    want = orchestrator.run(ssd, step=0.1, stop_time=stop_time, progress=False)
+    with Session(ssd, step=0.1, stop_time=stop_time) as s:
+        runs = [s.run(), s.run()]
+    assert s.resets == 1
+    for got in runs:
+        assert got.ok and got.steps == want.steps and np.array_equal(got.time, want.time)
+        assert got.signals.keys() == want.signals.keys()
+        for k in want.signals:
+            assert got.signals[k].dtype == want.signals[k].dtype and np.array_equal(got.signals[k], want.signals[k]), k
+    assert len(want.time) == (12 if stop_time == 1.05 else 11)
+
+
 def test_same_fmu_twice_in_a_loop(tmp_path: Path) -> None:
     import importlib.util
 
