@@ -17,12 +17,15 @@ import json
 import math
 import os
 import shutil
+import signal
 import tempfile
+import threading
 import time
 import uuid
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable, Optional
+from typing import Any, Callable, Iterator, Optional
 
 import numpy as np
 from distributed import WorkerPlugin
@@ -209,12 +212,37 @@ def _client(c: Campaign) -> tuple[Any, Any]:
     from distributed import Client, LocalCluster
 
     if c.scheduler:
-        return Client(c.scheduler, timeout="10s"), None
+        try:
+            return Client(c.scheduler, timeout="10s"), None
+        except ValueError as e:  # not an address (distributed's parser)
+            raise CampaignError(f"--scheduler {c.scheduler}: {e} (e.g. tcp://127.0.0.1:8786)") from None
     n = c.workers or os.cpu_count() or 1
     with dask.config.set({"distributed.scheduler.allowed-failures": 0}):
         cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None,
                                silence_logs=logging.ERROR)
     return Client(cluster), cluster
+
+
+@contextmanager
+def _held_interrupts() -> Iterator[None]:
+    """SIGINT/SIGTERM while the cluster starts are held until it has started, then handled as they would
+    have been (an interrupted start leaves distributed's processes in a state it cannot close cleanly)."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    held: list[int] = []
+    previous = {s: signal.signal(s, lambda signum, frame: held.append(signum)) for s in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        yield
+    finally:
+        for s, handler in previous.items():
+            signal.signal(s, handler)
+        for s in held[:1]:
+            handler = previous[s]
+            if callable(handler):
+                handler(s, None)
+            elif handler == signal.SIG_DFL:
+                raise KeyboardInterrupt
 
 
 def nominal_row(c: Campaign) -> dict[str, Any]:
@@ -223,6 +251,8 @@ def nominal_row(c: Campaign) -> dict[str, Any]:
 
     flown = fly(FlightCase(system=Path(c.ssp)))
     result, params, summary = flown.result, flown.params, flown.mission_summary
+    if result.stop_reason == "interrupted":  # Ctrl-C stopped the flight: not a reference, stop the campaign
+        raise KeyboardInterrupt
     row = {k: summary.get(k) for k in SUMMARY_COLUMNS}
     row.update(flight_extras(result, params))
     row["outcome"] = outcome_of(summary, result)[0]
@@ -238,6 +268,7 @@ def run(c: Campaign, progress: Optional[Callable[[int, int, int], None]] = None,
     _check_resume(c)
     t0 = time.perf_counter()
     early = _client(c) if c.scheduler else None  # an unreachable scheduler fails before any file is made
+    new_out = not c.out.exists()
     c.out.mkdir(parents=True, exist_ok=True)
     columns = table_columns(c.dispersions)
     table, timing = Table(c.out / TABLE, columns), Table(c.out / TIMING, list(TIMING_COLUMNS))
@@ -254,7 +285,17 @@ def run(c: Campaign, progress: Optional[Callable[[int, int, int], None]] = None,
     meta["blind_guidance"] = c.dispersions.guidance_blind()
     if "nominal" not in meta:
         log("flying the nominal mission ...")
-        meta["nominal"] = nominal_row(c)
+        try:
+            meta["nominal"] = nominal_row(c)
+        except KeyboardInterrupt:  # nothing flown yet: a new campaign leaves nothing behind
+            table.close(sort=False)
+            timing.close(sort=False)
+            if not c.resume:
+                for made in (table.path, timing.path):
+                    made.unlink(missing_ok=True)
+                if new_out:
+                    shutil.rmtree(c.out, ignore_errors=True)
+            raise
     meta_path.write_text(json.dumps(meta, indent=2) + "\n")
 
     todo = [i for i in range(c.runs) if i not in table.rows]
@@ -268,8 +309,10 @@ def run(c: Campaign, progress: Optional[Callable[[int, int, int], None]] = None,
             early[0].close()
         out.counts = _counts(table)
         return out
-    client, cluster = early or _client(c)
+    client = cluster = None
     try:
+        with _held_interrupts():
+            client, cluster = early or _client(c)
         out.workers = len(client.scheduler_info()["workers"])
         data = c.ssp.read_bytes() if c.ssp.suffix.lower() == ".ssp" else None
         client.register_plugin(SystemOnWorker(c.ssp.name, data, str(c.ssp.resolve()), c.reuse), name=PLUGIN_NAME)
@@ -307,7 +350,8 @@ def run(c: Campaign, progress: Optional[Callable[[int, int, int], None]] = None,
         table.close()
         timing.close()
         try:
-            client.close()
+            if client is not None:
+                client.close()
             if cluster is not None:
                 cluster.close()
         except Exception:

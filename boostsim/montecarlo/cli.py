@@ -1,17 +1,20 @@
 """``boostsim mc``: check the inputs, run the campaign with a progress bar, write the report.
 
-Exit codes: 0 campaign complete (whatever the success rate), 2 bad input (dispersion file, options,
-an incompatible --resume), 130 interrupted (every finished run is in runs.csv: continue with
---resume).
+Exit codes (README "Exit codes"): 0 campaign complete (whatever the success rate: failed, missed and
+crashed runs are rows of the table), 2 bad input refused before anything flies (the system, the
+dispersion file, an option, an unusable --out, an incompatible --resume, a scheduler address that
+is not one), 130/143 interrupted by SIGINT/SIGTERM (every finished run is in runs.csv and the report
+is written: continue with --resume).
 """
 from __future__ import annotations
 
 import argparse
+import signal
 import sys
 from pathlib import Path
 
+from ..cli import EXIT_INTERRUPTED, EXIT_OK, EXIT_TERMINATED, EXIT_USAGE
 
-EXIT_OK, EXIT_FAILED, EXIT_USAGE, EXIT_INTERRUPTED = 0, 1, 2, 130
 DEFAULT_DISPERSIONS = Path(__file__).resolve().parents[2] / "ssp" / "dispersions.toml"
 
 
@@ -48,6 +51,31 @@ class _Bar:
 
 
 def main(args: argparse.Namespace, ssp: Path) -> int:
+    """``boostsim mc``; SIGTERM stops the campaign as Ctrl-C does (the runs in flight are dropped, the
+    finished ones kept, the report written), with exit 143."""
+    received: list[int] = []
+
+    def on_sigterm(signum: int, frame: object) -> None:
+        received.append(signum)
+        on_sigint = signal.getsignal(signal.SIGINT)  # one way to stop: what Ctrl-C does now (a flight in
+        if callable(on_sigint):  # progress stops cleanly, the campaign loop ends), even where SIGINT is ignored
+            on_sigint(signal.SIGINT, frame)
+        else:
+            raise KeyboardInterrupt
+
+    previous = signal.signal(signal.SIGTERM, on_sigterm)
+    try:
+        return _main(args, ssp, received)
+    except KeyboardInterrupt:  # before the first run was submitted: nothing flown
+        name = "SIGTERM" if received else "SIGINT"
+        resume = f": continue with --resume --out {args.out}" if (Path(args.out) / "runs.csv").exists() else ""
+        print(f"error: interrupted by {name} before any run was flown{resume}", file=sys.stderr)
+        return EXIT_TERMINATED if received else EXIT_INTERRUPTED
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
+def _main(args: argparse.Namespace, ssp: Path, received: list[int]) -> int:
     import orchestrator
     from orchestrator import OrchestratorError
 
@@ -61,6 +89,10 @@ def main(args: argparse.Namespace, ssp: Path) -> int:
         return _error(f"--workers {args.workers}: must be >= 1")
     if args.scheduler is not None and not args.scheduler.strip():
         return _error("--scheduler: give an address, e.g. tcp://127.0.0.1:8786")
+    if args.seed < 0:
+        return _error(f"--seed {args.seed}: must be an integer >= 0")
+    if Path(args.out).exists() and not Path(args.out).is_dir():
+        return _error(f"--out {args.out}: exists and is not a folder")
     try:
         system = orchestrator.load(ssp)
     except OrchestratorError as e:
@@ -92,8 +124,9 @@ def main(args: argparse.Namespace, ssp: Path) -> int:
           f"{result.wall_s:.1f} s on {result.workers} worker{'s' if result.workers != 1 else ''}")
     print(f"report: {md}")
     if result.interrupted:
-        print(f"interrupted: continue with --resume --out {c.out}", file=sys.stderr)
-        return EXIT_INTERRUPTED
+        name = "SIGTERM" if received else "SIGINT"
+        print(f"interrupted by {name}: continue with --resume --out {c.out}", file=sys.stderr)
+        return EXIT_TERMINATED if received else EXIT_INTERRUPTED
     return EXIT_OK
 
 

@@ -2,13 +2,15 @@
 
 Writes ``<out>/optimum.json`` (every number printed), ``<out>/optimum.csv`` (the finest mesh's
 trajectory), ``<out>/optimum_table.ssv`` (the GuidanceC table of the replay) and the figures.
-Exit codes: 0 solved; 1 the solve failed (IPOPT's status named: infeasible target, time-out,
-non-physical parameters), or the replay failed; 2 bad input (options, --set, missing system).
+Exit codes: 0 solved; 1 the solve failed (IPOPT's status named: infeasible target, time-out), or the
+replay failed; 2 bad input refused before any solve (options, --set, non-physical parameters, a missing
+system or replay system, an unusable --out); 130/143 interrupted by SIGINT/SIGTERM.
 """
 from __future__ import annotations
 
 import argparse
 import math
+import signal
 import sys
 from pathlib import Path
 from typing import Any
@@ -75,6 +77,32 @@ def _fail(message: str, code: int = EXIT_FAILED) -> int:
 
 
 def main(args: argparse.Namespace, system_path: Path) -> int:
+    """``boostsim optimum``; SIGINT/SIGTERM end it with one line and 130/143 (README "Exit codes")."""
+    from ..cli import EXIT_INTERRUPTED, EXIT_TERMINATED
+
+    received: list[int] = []
+
+    def on_signal(signum: int, frame: object) -> None:
+        received.append(signum)
+        raise KeyboardInterrupt  # inside an IPOPT callback CasADi turns it into a failed solve: see _main
+
+    previous = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        return _main(args, system_path, received)
+    except KeyboardInterrupt:
+        term = signal.SIGTERM in received
+        print(f"error: interrupted by {'SIGTERM' if term else 'SIGINT'}", file=sys.stderr)
+        return EXIT_TERMINATED if term else EXIT_INTERRUPTED
+    finally:
+        for s, handler in previous.items():
+            signal.signal(s, handler)
+
+
+def _main(args: argparse.Namespace, system_path: Path, received: list[int]) -> int:
+    def stop_if_signalled() -> None:
+        if received:  # a signal during a solve: IPOPT reports a failure, it is an interruption
+            raise KeyboardInterrupt
+
     import orchestrator
     from orchestrator import OrchestratorError
     from rich.console import Console
@@ -95,6 +123,16 @@ def main(args: argparse.Namespace, system_path: Path) -> int:
         return _fail(f"--timeout {args.timeout!r}: must be a positive number of seconds", EXIT_USAGE)
     if args.theta_rate_max is not None and not (args.theta_rate_max >= 0 and math.isfinite(args.theta_rate_max)):
         return _fail(f"--theta-rate-max {args.theta_rate_max!r}: must be a rate >= 0 in deg/s", EXIT_USAGE)
+    if args.replay_step is not None and not (args.replay_step > 0 and math.isfinite(args.replay_step)):
+        return _fail(f"--replay-step {args.replay_step!r}: must be a positive number of seconds", EXIT_USAGE)
+    out = Path(args.out)
+    if out.exists() and not out.is_dir():
+        return _fail(f"--out {args.out}: exists and is not a folder", EXIT_USAGE)
+    c_system = Path(args.build_dir) / "BoostAscent-CGuidance.ssp" if args.ssp is None else \
+        Path(args.ssp).with_name("BoostAscent-CGuidance.ssp")
+    if args.replay and not c_system.exists():  # checked before the solves, not after them
+        return _fail(f"{c_system}: file not found (the replay flies the C guidance system; boostsim build)",
+                     EXIT_USAGE)
     try:
         system = orchestrator.load(system_path)
         try:
@@ -111,10 +149,10 @@ def main(args: argparse.Namespace, system_path: Path) -> int:
     except KeyError as e:
         return _fail(f"{system_path}: the system has no parameter {e.args[0]} (needs Vehicle and Guidance)", EXIT_USAGE)
     except ValueError as e:
-        return _fail(f"optimum: bad parameter: {e}")
-    out = Path(args.out)
+        return _fail(f"optimum: bad parameter: {e}", EXIT_USAGE)
     console = Console(width=max(120, Console().width))
     sols = solve(model, target, meshes, timeout=args.timeout, verbose=args.verbose, refine=args.refine)
+    stop_if_signalled()
     rate = "no gimbal rate limit" if target.theta_rate_max is None else \
         f"|dtheta_T/dt| <= {target.theta_rate_max / DEG:g} deg/s"
     tab = Table(title=f"Maximum-payload ascent, alpha = {model.alpha / DEG:g} deg, {rate} (Hermite-Simpson, IPOPT)")
@@ -158,11 +196,6 @@ def main(args: argparse.Namespace, system_path: Path) -> int:
     flown_case = None
     failed = False
     if args.replay:
-        c_system = Path(args.build_dir) / "BoostAscent-CGuidance.ssp" if args.ssp is None else \
-            Path(args.ssp).with_name("BoostAscent-CGuidance.ssp")
-        if not c_system.exists():
-            return _fail(f"{c_system}: file not found (the replay flies the C guidance system; boostsim build)",
-                         EXIT_USAGE)
         rt = Table(title=f"Open-loop replay through Vehicle.fmu ({c_system.name}), state at V_i = V_f")
         for col in ("intervals", "status", "h - h_opt (ft)", "gamma - gamma_opt (deg)", "m/m0 replay",
                     "m/m0 - optimum", "max q (psf)"):
@@ -209,6 +242,7 @@ def main(args: argparse.Namespace, system_path: Path) -> int:
     if args.sweep:
         left = max(1.0, args.timeout - sum(s.wall_s for s in sols))
         for s in study.solve_alpha_sweep(best, timeout=left):
+            stop_if_signalled()
             row = study.summary(s)
             if args.compare and s.success:
                 c = run_case(system_path, f"alpha{row['alpha_deg']:g}",
@@ -232,6 +266,7 @@ def main(args: argparse.Namespace, system_path: Path) -> int:
         console.print(st)
         if args.sweep_cold:
             cold = study.solve_alpha_sweep_cold(best, timeout=left)
+            stop_if_signalled()
             result["alpha_sweep_cold"] = [study.summary(s) for s in cold]
             for r, c in zip(sweep_rows, cold):
                 print(f"alpha {r['alpha_deg']:g} deg: warm start {r['iterations']} iterations {r['wall_s']:.2f} s, "

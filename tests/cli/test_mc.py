@@ -81,15 +81,19 @@ def test_one_worker_gives_the_same_table(c_ssp: Path, reference: Path, tmp_path:
     assert (tmp_path / "one" / "runs.csv").read_bytes() == (reference / "runs.csv").read_bytes()
 
 
-def test_interrupted_then_resumed(c_ssp: Path, reference: Path, tmp_path: Path):
+@pytest.mark.parametrize("sig, code", [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
+def test_interrupted_then_resumed(c_ssp: Path, reference: Path, tmp_path: Path, sig: int, code: int):
+    """Ctrl-C or SIGTERM mid-campaign: 130/143, the finished runs kept and the report written; --resume
+    completes the same table."""
     out = tmp_path / "stopped"
     args = (str(c_ssp), "--runs", str(RUNS), "--seed", str(SEED), "--workers", "1", "--out", str(out))
     proc = start_mc(*args)
     wait_rows(out / "runs.csv", 1, proc)
-    proc.send_signal(signal.SIGINT)
+    proc.send_signal(sig)
     _, err = proc.communicate(timeout=120)
-    assert proc.returncode == 130, err
-    assert "--resume" in err
+    assert proc.returncode == code, err
+    assert f"interrupted by {signal.Signals(sig).name}: continue with --resume --out {out}" in err
+    assert "Traceback" not in err and (out / "mc_report.md").is_file()
     assert 1 <= len(read(out / "runs.csv")) < RUNS
     again = mc(*args, "--resume")
     assert again.returncode == 0, again.stderr
@@ -177,6 +181,41 @@ def test_malformed_dispersion_file(c_ssp: Path, tmp_path: Path, case: str):
     lines = p.stderr.strip().splitlines()
     assert len(lines) == 1 and message in lines[0] and str(f) in lines[0], p.stderr
     assert not (tmp_path / "o" / "runs.csv").exists()
+
+
+@pytest.mark.parametrize("sig, code", [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
+def test_signal_during_the_nominal_flight_stops_and_leaves_nothing(build_dir: Path, tmp_path: Path, sig: int,
+                                                                   code: int):
+    """A signal before the first run (while the reference mission flies: the adaptive guidance, ~1 s) ends
+    the command at once, one line, and a new campaign leaves no folder behind (the interrupted flight is
+    not kept as the reference)."""
+    out = tmp_path / "new"
+    proc = subprocess.Popen([str(BIN / "boostsim"), "mc", str(build_dir / "BoostAscent.ssp"), "--runs", "2", "--out",
+                             str(out), "--no-progress"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            env={**os.environ, "PYTHONUNBUFFERED": "1"})
+    assert proc.stdout.readline().startswith("flying the nominal mission")
+    proc.send_signal(sig)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == code, err
+    assert err.strip() == f"error: interrupted by {signal.Signals(sig).name} before any run was flown", err
+    assert not out.exists()
+
+
+@pytest.mark.parametrize("args, message", [
+    (("--seed", "-1"), "error: --seed -1: must be an integer >= 0"),
+    (("--scheduler", "garbage"), "error: --scheduler garbage: missing port number in address 'garbage'"),
+    (("--out", "{file}"), "error: --out {file}: exists and is not a folder"),
+])
+def test_bad_options_exit_2_before_anything_flies(c_ssp: Path, tmp_path: Path, args, message: str):
+    a_file = tmp_path / "a-file"
+    a_file.write_text("")
+    args = tuple(x.format(file=a_file) for x in args)
+    out = ("--out", str(tmp_path / "o")) if "--out" not in args else ()
+    p = mc(str(c_ssp), "--runs", "2", *args, *out)
+    assert p.returncode == 2, p.stdout + p.stderr
+    lines = p.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith(message.format(file=a_file)), p.stderr
+    assert "flying" not in p.stdout and not (tmp_path / "o").exists()
 
 
 def test_resume_with_another_seed_is_refused(c_ssp: Path, reference: Path, tmp_path: Path):

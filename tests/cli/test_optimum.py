@@ -15,8 +15,11 @@ from __future__ import annotations
 
 import json
 import math
+import shutil
+import signal
 import subprocess
 import sys
+import time
 from dataclasses import asdict, replace
 from pathlib import Path
 
@@ -155,6 +158,42 @@ def test_cli_failures_are_one_line_errors(build_dir: Path, tmp_path: Path, args,
         assert res.returncode == 2
     elif "IPOPT" in words:
         assert res.returncode == 1
+
+
+@pytest.mark.parametrize("args, message", [
+    (("--out", "{file}"), "error: --out {file}: exists and is not a folder"),
+    (("--replay", "--replay-step", "0"), "error: --replay-step 0.0: must be a positive number of seconds"),
+    (("--replay",), "error: {lone}: file not found (the replay flies the C guidance system"),
+])
+def test_bad_input_exits_2_before_any_solve(build_dir: Path, tmp_path: Path, args, message: str) -> None:
+    """Refused before IPOPT runs (nothing printed on stdout), one line naming the option or file."""
+    a_file, lone = tmp_path / "a-file", tmp_path / "lone" / "BoostAscent.ssp"
+    a_file.write_text("")
+    lone.parent.mkdir()
+    shutil.copy(build_dir / "BoostAscent.ssp", lone)  # a system without BoostAscent-CGuidance.ssp beside it
+    system = lone if args == ("--replay",) else build_dir / "BoostAscent.ssp"
+    args = tuple(x.format(file=a_file) for x in args)
+    out = () if "--out" in args else ("--out", str(tmp_path / "o"))
+    res = _boostsim("optimum", str(system), *args, *out, timeout=120)
+    assert res.returncode == 2, res.stdout + res.stderr
+    lines = res.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith(message.format(file=a_file, lone=lone.with_name(
+        "BoostAscent-CGuidance.ssp"))), res.stderr
+    assert res.stdout == "" and not (tmp_path / "o").exists()
+
+
+@pytest.mark.parametrize("sig, code", [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
+def test_signal_during_a_solve_exits_130_143(build_dir: Path, tmp_path: Path, sig: int, code: int) -> None:
+    """A signal inside IPOPT (which CasADi reports as a failed solve) is an interruption: one line, 130/143."""
+    proc = subprocess.Popen([sys.executable, "-m", "boostsim.cli", "optimum", str(build_dir / "BoostAscent.ssp"),
+                             "--meshes", "400,800", "--out", str(tmp_path / "o")], cwd=ROOT, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+    time.sleep(4.0)  # imports and problem set-up take ~1.5 s; the 400-interval solve takes longer
+    proc.send_signal(sig)
+    out, err = proc.communicate(timeout=120)
+    assert proc.returncode == code, out[-2000:] + err
+    assert err.strip().splitlines()[-1] == f"error: interrupted by {signal.Signals(sig).name}", err
+    assert "Traceback" not in err and "IPOPT failed" not in err
 
 
 def test_initial_state_is_the_pad() -> None:
