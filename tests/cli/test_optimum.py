@@ -151,13 +151,9 @@ def test_cli_nominal_optimal_solution_found(build_dir: Path, tmp_path: Path) -> 
 ])
 def test_cli_failures_are_one_line_errors(build_dir: Path, tmp_path: Path, args, words) -> None:
     res = _boostsim("optimum", str(build_dir / "BoostAscent.ssp"), "--out", str(tmp_path), *args, timeout=120)
-    assert res.returncode in (1, 2), res.stdout + res.stderr
+    assert res.returncode == (1 if "IPOPT" in words else 2), res.stdout + res.stderr  # a failed solve / bad input
     assert words in res.stderr
     assert "Traceback" not in res.stderr
-    if args[0] == "--meshes":
-        assert res.returncode == 2
-    elif "IPOPT" in words:
-        assert res.returncode == 1
 
 
 @pytest.mark.parametrize("args, message", [
