@@ -35,12 +35,14 @@ RATE_LIMIT = VehicleParams().tvc_rate_limit
 REVERSALS_ALLOWED = {"c_guidance": 4, "c_guidance3": 4}  # c_guidance3: the same law in FMI 3.0
 
 
-def fly(case: regress.Case, extra: tuple[str, ...] = ()):
+def fly(case: regress.Case, build_dir: Path, extra: tuple[str, ...] = ()):
+    """The case as `boostsim regress` flies it, its system taken from the session's build (tests/conftest.py)
+    when it is a build target, so the suite builds the products once."""
     import orchestrator
+    from boostsim.build_all import TARGETS
 
-    err = regress._build_if_target(case.system)
-    assert err is None, err
-    system = orchestrator.load(case.system)
+    path = build_dir / case.system.name if case.system.name in {t.name for t in TARGETS} else case.system
+    system = orchestrator.load(path)
     try:
         overrides = list(case.overrides)
         used = mission.used_parameters(system, overrides)
@@ -55,8 +57,8 @@ def fly(case: regress.Case, extra: tuple[str, ...] = ()):
 
 
 @pytest.fixture(scope="module")
-def flights():
-    return {case.name: fly(case) for case in CASES}
+def flights(build_dir: Path):
+    return {case.name: fly(case, build_dir) for case in CASES}
 
 
 @pytest.mark.parametrize("name", [c.name for c in CASES])
@@ -79,10 +81,10 @@ def test_orbit_smooth_command_and_achieved_rate_within_limit(flights, name):
     assert summary["theta_rate_achieved_max_dps"] <= RATE_LIMIT / DEG * (1 + 1e-12)
 
 
-def test_paper_law_chatters_and_the_actuator_still_bounds_it():
+def test_paper_law_chatters_and_the_actuator_still_bounds_it(build_dir: Path):
     """The paper's law (measured h', no rate bound) is the counter-example the test above excludes."""
     nominal = next(c for c in CASES if c.name == "nominal")
-    result, summary = fly(nominal, ("Guidance.slope_from_model=false", "Guidance.theta_rate_max=0"))
+    result, summary = fly(nominal, build_dir, ("Guidance.slope_from_model=false", "Guidance.theta_rate_max=0"))
     assert summary["theta_reversals_max"] > 5  # 8 with the calibrated defaults (20 with the ideal actuator)
     assert summary["theta_rate_cmd_max_dps"] > 100.0
     assert summary["theta_rate_achieved_max_dps"] <= RATE_LIMIT / DEG * (1 + 1e-12)
