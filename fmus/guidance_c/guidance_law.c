@@ -102,7 +102,8 @@ static void gc_lookup(const gc_state *s, double v, double *theta, double *thrott
         }
         w = (v - x[lo]) / (x[hi] - x[lo]);
     }
-#define LERP(base) ((1.0 - w) * s->r[(base) + lo] + w * s->r[(base) + hi])
+/* a + w (b - a): exactly a between two equal knots (a theta held at a gimbal limit stays bit-exact there) */
+#define LERP(base) (s->r[(base) + lo] + w * (s->r[(base) + hi] - s->r[(base) + lo]))
     *theta = LERP(GC_R_table_theta);
     *throttle = LERP(GC_R_table_throttle);
     *h = LERP(GC_R_table_h);

@@ -28,11 +28,11 @@ class VehicleParams:
     """Vehicle, Earth and launch parameters (SI). Defaults: docs/vehicle.md."""
 
     thrust: float = 1_000_000.0 * LBF  # N, paper: 1,000,000 lb held constant
-    m0: float = 24_000.0 * SLUG  # kg, initial mass (project assumption, fitted: docs/calibration.md)
+    m0: float = 22_000.0 * SLUG  # kg, initial mass (project assumption, fitted: docs/calibration.md)
     isp: float = 405.0  # s, specific impulse (project assumption, calibrated: docs/vehicle.md)
     burnout_mass_ratio: float = 0.02  # engine stops when m <= this * m0 (propellant exhausted); mass floor
     alpha: float = 2.0 * DEG  # rad, angle of attack held constant (paper: 2 deg baseline)
-    wing_area: float = 4_000.0 * FT**2  # m^2, S_W (project assumption, fitted: docs/calibration.md)
+    wing_area: float = 2_000.0 * FT**2  # m^2, S_W (project assumption, fitted: docs/calibration.md)
     body_diameter: float = 20.0 * FT  # m
     body_length: float = 120.0 * FT  # m, cylindrical aft body
     nose_semivertex: float = 15.0 * DEG  # rad

@@ -30,7 +30,7 @@ from fmus.vehicle.dynamics import Vehicle, VehicleParams
 
 FT, DEG = 0.3048, math.pi / 180.0
 ROOT = Path(__file__).resolve().parents[2]
-NOMINAL_PAYLOAD = 0.098161  # docs/optimum.md, `boostsim optimum` (160 intervals)
+NOMINAL_PAYLOAD = 0.099767  # docs/optimum.md, `boostsim optimum` (160 intervals)
 
 
 def nominal_model(**changes: float) -> AscentModel:
@@ -172,8 +172,9 @@ def test_solve_is_deterministic() -> None:
 def test_error_driven_refinement_lowers_the_local_error() -> None:
     from boostsim.optimum.collocation import interval_errors
 
-    # two passes: for the 24,000 slug vehicle one bisection of the worst interval (the 8th of 40) leaves its
-    # error where it was (5.3e-4 -> 5.4e-4, 41 intervals); the second pass brings it to 5.5e-5 (44 intervals)
+    # two passes: for the 22,000 slug default the first takes the worst error from 1.0e-3 to 6.9e-5 (42 intervals),
+    # the second to 4.6e-5 (47); for the 24,000 slug vehicle one bisection of the worst interval (the 8th of 40)
+    # left its error where it was (5.3e-4 -> 5.4e-4, 41 intervals) and the second pass brought it to 5.5e-5
     sols = solve(nominal_model(), nominal_mission(), meshes=(40,), refine=2, timeout=120)
     assert [s.status for s in sols] == ["Solve_Succeeded"] * 3
     coarse, refined = sols[0], sols[-1]

@@ -33,7 +33,7 @@ def test_reduced_report(system: Path, tmp_path: Path):
     assert "| payload ratio m_p/m0 flown | 0.08677 |" in text and "| status | orbit | orbit |" in text
     assert len(list((tmp_path / "rep").glob("fig[0-9]*.png"))) == 7
     assert len(list((tmp_path / "rep").glob("fig_optimum_*.png"))) == 3  # boostsim optimum's section
-    assert "| optimal payload ratio m_p/m0 (CasADi/IPOPT) | - | 0.09816 |" in text
+    assert "| optimal payload ratio m_p/m0 (CasADi/IPOPT) | - | 0.09977 |" in text
     assert "](rep/fig09_altitude_vs_velocity.png)" in (tmp_path / "results.md").read_text()
 
 

@@ -10,10 +10,10 @@
 
 * a guidance FMU whose names differ from the contract flies once the .ssd maps them.
 
-Measured (``boostsim run``, 0.1 s Gauss-Seidel, guidance first; m0 = 24,000 slug): nominal
-cutoff t = 298.2 s, h = 398,991 ft, gamma_i = 0.321 deg, m/m0 = 0.0865 (2.6 s wall); C guidance
-t = 298.2 s, h = 398,999 ft, gamma_i = 0.321 deg, m/m0 = 0.0865 (0.5 s wall) -- docs/swap-guidance.md.
-Asserted: the orbit criteria of boostsim.mission, 285 s < t_cutoff < 310 s, 0.08 < m/m0 < 0.1
+Measured (``boostsim run``, 0.1 s Gauss-Seidel, guidance first; m0 = 22,000 slug, S_W = 2,000 ft^2): nominal
+cutoff t = 273.2 s, h = 398,875 ft, gamma_i = 0.390 deg, m/m0 = 0.0875 (1.3 s wall); C guidance
+t = 273.2 s, h = 398,884 ft, gamma_i = 0.390 deg, m/m0 = 0.0875 (0.8 s wall) -- docs/swap-guidance.md.
+Asserted: the orbit criteria of boostsim.mission, 262 s < t_cutoff < 285 s, 0.08 < m/m0 < 0.1
 (:data:`CUTOFF_TIME_S`).
 """
 from __future__ import annotations
@@ -194,9 +194,9 @@ def mission_target_ft() -> float:
 
 
 #: by hand: mdot = T / (Isp g0) = 4,448,221.6 N / (405 s x 9.80665 m/s^2) = 1,119.98 kg/s, m0 / mdot =
-#: 350,253.7 kg / 1,119.98 kg/s = 312.7 s; burning down to m/m0 = 0.1 ... 0.08 at full thrust takes 281-288 s,
-#: and the q boundary throttles back to ~0.80 for ~61 s (53-114 s), (1 - 0.795) x 61 s = ~12 s more: 293-300 s
-CUTOFF_TIME_S = (285.0, 310.0)
+#: 321,065.9 kg / 1,119.98 kg/s = 286.7 s; burning down to m/m0 = 0.1 ... 0.08 at full thrust takes 258-264 s,
+#: and the q boundary throttles back to ~0.78 for ~53 s (46-99 s), (1 - 0.784) x 53 s = ~11.5 s more: 270-275 s
+CUTOFF_TIME_S = (262.0, 285.0)
 
 
 @pytest.mark.parametrize("name", [NOMINAL, VARIANT])

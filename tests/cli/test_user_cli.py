@@ -157,7 +157,7 @@ def test_summary_has_si_alongside(work: Path):
 
 
 def test_no_warning_when_the_value_is_the_other_components(work: Path):
-    r = _set(work, "Vehicle.m0=24000 slug", out="same")  # the nominal m0 of both components
+    r = _set(work, "Vehicle.m0=22000 slug", out="same")  # the nominal m0 of both components
     assert r.returncode == 0 and "is changed but" not in r.stderr, r.stderr
 
 

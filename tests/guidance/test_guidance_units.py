@@ -364,8 +364,8 @@ def test_baseline_J_in_unit_interval_and_eq_b2(model: OnboardModel) -> None:
 
 @pytest.mark.xfail(reason="open problem: between A and B, grid points where the frozen-gamma boundary flight is "
                           "rejected (thrust > T_max at any of the mass levels, not only at the marched mass) stay "
-                          "on the profile with q up to ~760 psf > q_max (h_1 = 100,000 ft, h_1' = 5 s; 575 psf at "
-                          "160,000 ft, 0 s for the 24,000 slug vehicle, 711 psf for the 20,000 slug one)", strict=False)
+                          "on the profile with q up to ~763 psf > q_max (h_1 = 100,000 ft, h_1' = 5 s; 661 psf at "
+                          "160,000 ft, 0 s for the 22,000 slug vehicle, 575 psf for the 24,000 slug one)", strict=False)
 def test_q_max_respected_between_a_and_b(model: OnboardModel) -> None:
     _, ev, tg = baseline_evaluation(model, 100_000.0 * FT, 5.0)
     assert np.all(ev.q <= tg.q_max * (1 + 1e-9))
@@ -416,11 +416,12 @@ def test_b4_against_the_true_J_has_the_right_sign(model: OnboardModel, h1_ft, h1
     """Against finite differences of the real J (evaluate re-marches the mass and moves A and B),
     Eq. (B4) has the right sign away from the optimum but not the right size: with the mass
     responding, a change dF of F = m Vdot at V changes J by about (m_f/m0) dF/F^2, with the mass
-    frozen by (m(V)/m0) dF/F^2, and m(V) >> m_f early in the flight (measured: B4 1.4-5 times the
-    true gradient; A/B moving over grid points adds steps to J). Near the optimum the two can
-    differ in sign (e.g. dJ/dh_1 at 190,000 ft, 30 s; dJ/dh_1' at 120,000 ft, 20 s, +1.2e-5 /s against
-    the true -1.8e-4 /s; at 100,000 ft, 30 s, see test_signum_from_a_low_start). SIGNUM (Eq. B3) uses
-    only the sign."""
+    frozen by (m(V)/m0) dF/F^2, and m(V) >> m_f early in the flight (measured for the 22,000 slug vehicle:
+    B4 1.4-4.8 times the true gradient at these two points; A/B moving over grid points adds steps to J).
+    Elsewhere the two can differ in size by 10-25 times (dJ/dh_1 at 190,000 ft, 30 s: 3.4e-9 /ft against
+    the true 9.5e-8 /ft; dJ/dh_1' at 120,000 ft, 20 s: -1.8e-5 /s against -2.0e-4 /s) and in sign (dJ/dh_1'
+    at 100,000 ft, 30 s: +4.0e-4 /s against the true -2.9e-4 /s, see test_signum_from_a_low_start).
+    SIGNUM (Eq. B3) uses only the sign."""
     prof, ev, tg = baseline_evaluation(model, h1_ft * FT, h1p)
     g = payload.sensitivities(prof, model, ev)
     start = pad_start(model)
@@ -511,9 +512,9 @@ def test_optimisers_reach_nearby_optima(multistart, penalty) -> None:
     assert best_by_mode[0] == pytest.approx(best_by_mode[1], rel=0.02)
 
 
-#: the start where Eq. (B4)'s dJ/dh_1' has the wrong sign (+4.3e-4 /s, the true one is -2.5e-4 /s, measured
-#: for the 24,000 slug vehicle): SIGNUM climbs h_1' to 41 s and stops at a cost 17 % below the best (the
-#: 20,000 slug vehicle of before the calibration reached the best from here too)
+#: the start where Eq. (B4)'s dJ/dh_1' has the wrong sign (+4.0e-4 /s, the true one is -2.9e-4 /s, measured
+#: for the 22,000 slug vehicle; 24,000 slug: +4.3e-4 against -2.5e-4): SIGNUM climbs h_1' to 34 s and stops
+#: at a cost 17 % below the best (the 20,000 slug vehicle of before the calibration reached the best from here)
 B4_SIGN_ERROR_START = (100_000.0, 30.0)
 
 

@@ -2,10 +2,10 @@
 generator, and a closed-loop flight with the Python Vehicle.fmu.
 
 Closed-loop tolerances (stated from what it achieves with ssp/guidance_c_table.ssv made from the
-nominal's out/nominal/results.csv, m0 = 24,000 slug, S_W = 4,000 ft^2, Isp = 405 s; 0.1 s Gauss-Seidel,
-guidance first): cutoff at t = 298.1 s with h = 398,985 ft, gamma_i = 0.321 deg, V_i = 26,008 ft/s,
-q_max reached 582 psf (limit 575 psf, only in the tabulated throttle) -- the nominal itself ends at
-398,991 ft / 0.321 deg. In the C host (Jacobi): 398,998 ft / 0.304 deg.
+nominal's out/nominal/results.csv, m0 = 22,000 slug, S_W = 2,000 ft^2, Isp = 405 s, 61 knots; 0.1 s
+Gauss-Seidel, guidance first): cutoff at t = 273.1 s with h = 398,866 ft, gamma_i = 0.390 deg, V_i = 26,010 ft/s,
+q_max reached 586 psf (limit 575 psf, only in the tabulated throttle) -- the nominal itself ends at
+398,875 ft / 0.390 deg. In the C host (Jacobi): 398,881 ft / 0.370 deg.
 Asserted: cutoff before 400 s, |h - 400,000 ft| <= 5,000 ft, |gamma_i| <= 1 deg, q <= 650 psf.
 """
 from __future__ import annotations
@@ -510,7 +510,7 @@ def test_c_host_without_python(fmu, vehicle_fmu, tmp_path):
     (tmp_path / "conn.txt").write_text("\n".join(conn) + "\n")
     proc = subprocess.run([str(host), "--fmu", "V", str(dirs["V"]), "-", "-", "--fmu", "G", str(dirs["G"]), "-", "-",
                            "--connections", str(tmp_path / "conn.txt"), "--get", f"V.{vvr['h']}",
-                           "--get", f"V.{vvr['gamma_i']}", "--get", f"G.b{gvr['cutoff']}", "--steps", "3100"],  # 310 s: cutoff near 298 s
+                           "--get", f"V.{vvr['gamma_i']}", "--get", f"G.b{gvr['cutoff']}", "--steps", "2900"],  # 290 s: cutoff near 273 s
                           env={"PATH": str(Path(sys.executable).parent)},  # Vehicle.fmu: python3 on PATH
                           capture_output=True, text=True, timeout=60)
     assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr

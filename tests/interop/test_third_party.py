@@ -112,11 +112,11 @@ def test_fmpy_ssp_runner_ignores_bindings_units_and_the_first_exchange(ssp: Path
     #    the row labelled t = 0 holds the outputs *after* that first step
     assert first["Vehicle.m"][0] == pytest.approx(default_m0, rel=1e-15) and abs(first["Vehicle.h"][0]) < 1e-6
     assert first["Guidance.m"][0] == first["Vehicle.m"][0]  # connections are applied after the step
-    # 3. parameter_set= values are applied as float(value): the unit is ignored (24000 slug -> 24000 kg)
+    # 3. parameter_set= values are applied as float(value): the unit is ignored (22000 slug -> 22000 kg)
     slug = run_worker("fmpy_ssp", tmp_path, ssp=str(ssp), stop_time=STEP,
-                      parameters=fmpy_parameters(info, [("Vehicle.m0", "24000", "slug")]))
-    assert slug["Vehicle.m"][0] == 24000.0
-    assert si[("Vehicle", "m0")] == pytest.approx(24000 * 14.59390293720636, rel=1e-14)  # what it should be
+                      parameters=fmpy_parameters(info, [("Vehicle.m0", "22000", "slug")]))
+    assert slug["Vehicle.m"][0] == 22000.0
+    assert si[("Vehicle", "m0")] == pytest.approx(22000 * 14.59390293720636, rel=1e-14)  # what it should be
 
 
 def test_fmpy_ssp_runner_flies_the_mission(ssp: Path, build_dir: Path, info: SystemInfo, reference,

@@ -38,8 +38,8 @@ import pytest
 TESTS = Path(__file__).resolve().parents[1]
 ROOT = TESTS.parent
 STEP = 0.1
-#: steps of the C host flights (no stop conditions): 310 s, past the nominal cutoff near 298 s
-HOST_STEPS = 3100
+#: steps of the C host flights (no stop conditions): 290 s, past the nominal cutoff near 273 s
+HOST_STEPS = 2900
 STATE = ("h", "V_i", "gamma_i", "m")  # the cutoff state compared between engines (Vehicle outputs)
 TYPE_CODE = {"Real": "r", "Integer": "i", "Boolean": "b"}  # host.c reference prefixes
 # Cutoff-state agreement expected between masters that are not bit-identical. Two effects set it:

@@ -209,24 +209,24 @@ def test_vertical_burn_rocket_equation_through_fmu(slave):
     assert h == pytest.approx(h_int, abs=0.1)
     assert gamma_i == pytest.approx(0.5 * math.pi, abs=1e-6) and q == 0.0 and t_out == thrust
     # for the record, after 60 s, by hand (T = 4,448,221.6 N, c = Isp g0 = 405 x 9.80665 = 3,971.69 m/s,
-    # m0 = 24,000 slug = 350,253.7 kg):
-    #   k = T / c = 1,119.98 kg/s, m = m0 - 60 k = 283,054.8 kg, ln(m0 / m) = ln(1.237406) = 0.213017;
-    #   ideal = c ln(m0 / m) = 3,971.69 x 0.213017 = 846.04 m/s;
+    # m0 = 22,000 slug = 321,065.9 kg):
+    #   k = T / c = 1,119.98 kg/s, m = m0 - 60 k = 253,867.0 kg, ln(m0 / m) = ln(1.264701) = 0.234836;
+    #   ideal = c ln(m0 / m) = 3,971.69 x 0.234836 = 932.70 m/s;
     #   gravity loss 60 s x 9.79829 m/s^2 (mu / R^2) = 587.90 m/s, less the decrease of g with height
-    #   (2 g h / R at a mean h ~ 1.7 km: 0.005 m/s^2, 0.3 m/s): V = 846.04 - 587.6 = 258.4 m/s;
-    #   h = c (t - (m / k) ln(m0 / m)) - g t^2 / 2 = 3,971.69 x (60 - 252.732 x 0.213017) - 17,636.9 = 6,843.8 m
+    #   (2 g h / R at a mean h ~ 2.3 km: 0.007 m/s^2, 0.4 m/s): V = 932.70 - 587.5 = 345.2 m/s;
+    #   h = c (t - (m / k) ln(m0 / m)) - g t^2 / 2 = 3,971.69 x (60 - 226.671 x 0.234836) - 17,636.9 = 9,249.8 m
     #   (+ a few m from the same decrease of g)
-    assert ideal == pytest.approx(846.04, abs=0.01)
-    assert v == pytest.approx(258.4, abs=0.2)
-    assert h == pytest.approx(6_844.0, abs=15.0)
+    assert ideal == pytest.approx(932.70, abs=0.01)
+    assert v == pytest.approx(345.2, abs=0.2)
+    assert h == pytest.approx(9_255.0, abs=15.0)
     assert_all_finite(s)
 
 
 def test_vacuum_coast_conserves_energy_and_angular_momentum(slave):
     """No air: after the engine is cut, the FMU's energy and angular_momentum outputs are constant."""
     s = slave()
-    # the 20,000 slug vehicle (T/W 1.55; the default since the calibration is 24,000 slug, T/W 1.30, which
-    # after this burn falls back before 150 s of coast): the burn below then ends where the comment says
+    # the 20,000 slug vehicle (T/W 1.55; the default since the calibration is 22,000 slug, T/W 1.41): the burn
+    # below then ends where the comment says
     s.init(rho0=0.0, m0=20_000.0 * 14.59390293720636)
     s.set(theta_T=1.0, throttle=1.0)
     s.step(1500)  # 150 s: 2.7 km/s at 76 km, apogee 198 km
@@ -370,7 +370,7 @@ def test_ground_impact_is_flagged_and_outputs_stay_finite(slave, after_cut):
     s = slave()
     s.init()
     s.set(theta_T=1.3, throttle=1.0)
-    s.step(100)  # 10 s of powered flight: h = 130 m (test_c_host_bit_identical_to_fmpy)
+    s.step(100)  # 10 s of powered flight: h = 187 m (test_c_host_bit_identical_to_fmpy)
     assert s.flag("lifted_off") and s.get("h")[0] > 100.0
     s.set(**after_cut)
     for _ in range(2000):
@@ -405,9 +405,9 @@ def test_c_host_bit_identical_to_fmpy(unzipped, md, host, slave):  # noqa: F811 
         s.step()
         ref.append(s.get("h", "V_i"))
     assert [r[1:3] for r in rows] == ref  # %.17g round-trips: bit-identical
-    # h after 10 s at theta_T = 1.3 rad, by hand: T/W = 1e6 lbf / (24,000 slug x 32.174 ft/s^2) = 1.2950 at
-    # lift-off, 1e6 / ((24,000 - 767.4) slug x 32.174) = 1.3379 after 10 s (11,200 kg burnt); vertical
-    # acceleration a = (T/W sin 1.3 - 1) g0 = (1.2950 x 0.96356 - 1) x 9.80665 = 2.4306 m/s^2, rising by
-    # 0.0404 m/s^3 to 2.8348: h = a t^2 / 2 + a' t^3 / 6 = 121.5 + 6.7 m, + 1.7 m of centrifugal relief from the
-    # pad's eastward 465 m/s (v^2 / R = 0.0339 m/s^2): 129.9 m (drag at under 30 m/s is negligible)
-    assert rows[-1][3] == 1.0 and rows[-1][1] == pytest.approx(129.9, abs=1.0)
+    # h after 10 s at theta_T = 1.3 rad, by hand: T/W = 1e6 lbf / (22,000 slug x 32.174 ft/s^2) = 1.4128 at
+    # lift-off, 1e6 / ((22,000 - 767.4) slug x 32.174) = 1.4638 after 10 s (11,200 kg burnt); vertical
+    # acceleration a = (T/W sin 1.3 - 1) g0 = (1.4128 x 0.96356 - 1) x 9.80665 = 3.5430 m/s^2, rising by
+    # 0.0483 m/s^3 to 4.0255: h = a t^2 / 2 + a' t^3 / 6 = 177.2 + 8.0 m, + 1.7 m of centrifugal relief from the
+    # pad's eastward 465 m/s (v^2 / R = 0.0339 m/s^2): 186.9 m (drag at under 40 m/s is negligible)
+    assert rows[-1][3] == 1.0 and rows[-1][1] == pytest.approx(186.9, abs=1.0)

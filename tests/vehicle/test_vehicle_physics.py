@@ -136,7 +136,7 @@ def test_cl_hypersonic_wing_is_newtonian_flat_plate(alpha_deg):
 def test_cl_hypersonic_components_by_hand():
     """Default geometry at alpha = 2 deg: cone + cross-flow cylinder + flat plate, on S_W."""
     a, d = 2 * DEG, GEO.nose_semivertex
-    s_w, dia, length = 4000.0, 20.0, 120.0  # ft^2, ft, ft (ratios are unit-free)
+    s_w, dia, length = 2000.0, 20.0, 120.0  # ft^2, ft, ft (ratios are unit-free)
     base = math.pi * dia**2 / 4
     cn_cone = math.cos(d) ** 2 * math.sin(2 * a)
     ca_cone_alpha = math.sin(a) ** 2 * (1 - 3 * math.sin(d) ** 2)  # alpha part of C_A (C_A0 is drag)
@@ -145,18 +145,18 @@ def test_cl_hypersonic_components_by_hand():
     cl_wing = 2 * math.sin(a) ** 2 * math.cos(a)
     expected = cl_cone + cl_body + cl_wing
     assert aero.hypersonic_lift_coefficient(a, GEO) == pytest.approx(expected, rel=1e-12)
-    # cone 0.005106 + body 0.000974 + wing 0.002434 (cone and body scale with 1/S_W: half of 2,000 ft^2's)
-    assert expected == pytest.approx(0.0085141, abs=1e-7)
+    # cone 0.010212 + body 0.001948 + wing 0.002434 (cone and body scale with 1/S_W)
+    assert expected == pytest.approx(0.0145938, abs=1e-7)
 
 
 def test_drag_paper_units_by_hand():
-    """D = q C1 sqrt(m0/C2): q = 575 psf, m0 = 24,000 slug -> sqrt(24,000 / 57,772) = sqrt(0.4154262) =
-    0.6445356, C1 sqrt(m0/C2) = 542.61 * 0.6445356 = 349.7315 ft^2, D = 575 * 349.7315 = 201,095.6 lbf."""
+    """D = q C1 sqrt(m0/C2): q = 575 psf, m0 = 22,000 slug -> sqrt(22,000 / 57,772) = sqrt(0.3808073) =
+    0.6170959, C1 sqrt(m0/C2) = 542.61 * 0.6170959 = 334.8424 ft^2, D = 575 * 334.8424 = 192,534.4 lbf."""
     assert DRAG_C1 == pytest.approx(542.61 * FT**2, rel=1e-15)
     assert DRAG_C2 == pytest.approx(57_772.0 * SLUG, rel=1e-15)
-    area = aero.drag_area(24_000.0 * SLUG)
-    assert area / FT**2 == pytest.approx(349.7315, abs=1e-4)
-    assert 575.0 * PSF * area / LBF == pytest.approx(201_095.6, abs=0.05)
+    area = aero.drag_area(22_000.0 * SLUG)
+    assert area / FT**2 == pytest.approx(334.8424, abs=1e-4)
+    assert 575.0 * PSF * area / LBF == pytest.approx(192_534.4, abs=0.05)
     # the plain model uses the same drag: q * area, independent of alpha and Mach
     veh = Vehicle(VehicleParams(omega=OMEGA_EARTH))
     r = (R_EARTH + 10_000.0, 0.0, 0.0)
