@@ -74,10 +74,10 @@ def test_vehicle_fmu_in_fmpy_simulate_command(build_dir: Path, tmp_path: Path) -
     assert out["m"][0] == pytest.approx(m0, rel=1e-15) and out["T"][1:] == pytest.approx(thrust, rel=1e-15)
     # constant mass flow T/(Isp g0) at full throttle: the rocket-equation mass after 20 s
     assert out["m"][-1] == pytest.approx(m0 - thrust / (isp * g0) * 20.0, rel=1e-12)
-    # lifted off and climbing; by hand, at 80 deg: T/W sin 80 = 1.2950 x 0.98481 = 1.2753 at lift-off, 1.3624 after
-    # 20 s (22,400 kg burnt): a = 2.70 m/s^2 rising by 0.0427 m/s^3, h = a t^2 / 2 + a' t^3 / 6 + the centrifugal
-    # relief 0.0339 t^2 / 2 = 540 + 57 + 7 = 604 m
-    assert out["h"][-1] > 500.0 and np.all(np.diff(out["h"][1:]) > 0)
+    # lifted off and climbing; by hand, at 80 deg: T/W sin 80 = 1.4128 x 0.98481 = 1.3913 at lift-off, 1.4957 after
+    # 20 s (22,400 kg burnt): a = 3.84 m/s^2 rising by 0.0512 m/s^3, h = a t^2 / 2 + a' t^3 / 6 + the centrifugal
+    # relief 0.0339 t^2 / 2 = 767 + 68 + 7 = 842 m
+    assert out["h"][-1] > 700.0 and np.all(np.diff(out["h"][1:]) > 0)
     assert out["V_i"][-1] > out["V_i"][0]
 
 
