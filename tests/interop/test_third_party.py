@@ -74,10 +74,10 @@ def test_vehicle_fmu_in_fmpy_simulate_command(build_dir: Path, tmp_path: Path) -
     assert out["m"][0] == pytest.approx(m0, rel=1e-15) and out["T"][1:] == pytest.approx(thrust, rel=1e-15)
     # constant mass flow T/(Isp g0) at full throttle: the rocket-equation mass after 20 s
     assert out["m"][-1] == pytest.approx(m0 - thrust / (isp * g0) * 20.0, rel=1e-12)
-    # lifted off and climbing; by hand, at 80 deg: T/W sin 80 = 1.2950 x 0.98481 = 1.2753 at lift-off, 1.3624 after
-    # 20 s (22,400 kg burnt): a = 2.70 m/s^2 rising by 0.0427 m/s^3, h = a t^2 / 2 + a' t^3 / 6 + the centrifugal
-    # relief 0.0339 t^2 / 2 = 540 + 57 + 7 = 604 m
-    assert out["h"][-1] > 500.0 and np.all(np.diff(out["h"][1:]) > 0)
+    # lifted off and climbing; by hand, at 80 deg: T/W sin 80 = 1.4128 x 0.98481 = 1.3913 at lift-off, 1.4957 after
+    # 20 s (22,400 kg burnt): a = 3.84 m/s^2 rising by 0.0512 m/s^3, h = a t^2 / 2 + a' t^3 / 6 + the centrifugal
+    # relief 0.0339 t^2 / 2 = 767 + 68 + 7 = 842 m
+    assert out["h"][-1] > 700.0 and np.all(np.diff(out["h"][1:]) > 0)
     assert out["V_i"][-1] > out["V_i"][0]
 
 
@@ -112,11 +112,11 @@ def test_fmpy_ssp_runner_ignores_bindings_units_and_the_first_exchange(ssp: Path
     #    the row labelled t = 0 holds the outputs *after* that first step
     assert first["Vehicle.m"][0] == pytest.approx(default_m0, rel=1e-15) and abs(first["Vehicle.h"][0]) < 1e-6
     assert first["Guidance.m"][0] == first["Vehicle.m"][0]  # connections are applied after the step
-    # 3. parameter_set= values are applied as float(value): the unit is ignored (24000 slug -> 24000 kg)
+    # 3. parameter_set= values are applied as float(value): the unit is ignored (22000 slug -> 22000 kg)
     slug = run_worker("fmpy_ssp", tmp_path, ssp=str(ssp), stop_time=STEP,
-                      parameters=fmpy_parameters(info, [("Vehicle.m0", "24000", "slug")]))
-    assert slug["Vehicle.m"][0] == 24000.0
-    assert si[("Vehicle", "m0")] == pytest.approx(24000 * 14.59390293720636, rel=1e-14)  # what it should be
+                      parameters=fmpy_parameters(info, [("Vehicle.m0", "22000", "slug")]))
+    assert slug["Vehicle.m"][0] == 22000.0
+    assert si[("Vehicle", "m0")] == pytest.approx(22000 * 14.59390293720636, rel=1e-14)  # what it should be
 
 
 def test_fmpy_ssp_runner_flies_the_mission(ssp: Path, build_dir: Path, info: SystemInfo, reference,
