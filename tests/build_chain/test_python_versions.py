@@ -42,10 +42,14 @@ assert "fmus" not in sys.modules and "boostsim" not in sys.modules and "scipy" n
 print(sys.version.split()[0], np.__version__)
 """
 
+#: the Guidance job is the pad state of the default vehicle (m = m0 = 22,000 slug). Found with the switch to
+#: 22,000 slug: with the stale pad mass of the 20,000 slug vehicle (m = 291878.06 kg < m0) the t = 0 plan's
+#: J_predicted differs by 1 ulp (1.4e-17) between numpy 1.26 (Python 3.10) and numpy 2 (3.11-3.13); the same
+#: pad mass with m0 = 20,000 or 24,000 slug, and m = m0 = 22,000 slug, are bit-identical. Not yet traced.
 JOBS = {
     "Vehicle": ({"theta_T": 1.3962634015954636, "throttle": 1.0}, ["h", "V_i", "gamma_i", "m", "q", "apogee"]),
     "Guidance": ({"h": 0.0, "V_i": 463.8181226399996, "gamma_i": 0.0, "V_e": 0.0, "gamma_e": 0.0,
-                  "m": 291878.0587441272, "q": 0.0, "h_dot": 0.0, "V_i_dot": 5.44},
+                  "m": 321065.8646185399, "q": 0.0, "h_dot": 0.0, "V_i_dot": 5.44},
                  ["theta_T", "throttle", "phase", "J_predicted", "h_des", "events"]),
 }
 
