@@ -197,7 +197,13 @@ def test_signal_during_the_nominal_flight_stops_and_leaves_nothing(build_dir: Pa
     proc.send_signal(sig)
     _, err = proc.communicate(timeout=120)
     assert proc.returncode == code, err
-    assert err.strip() == f"error: interrupted by {signal.Signals(sig).name} before any run was flown", err
+    message = f"error: interrupted by {signal.Signals(sig).name} before any run was flown"
+    if err.strip() == f"{message}: continue with --resume --out {out}":
+        # on a loaded machine the ~1 s reference flight can end before the signal lands: the flown
+        # reference is then kept (and only it), which --resume continues
+        assert len((out / "runs.csv").read_text().splitlines()) <= 1  # the header, no run
+        pytest.skip("the signal landed after the reference flight (loaded machine): that window is checked")
+    assert err.strip() == message, err
     assert not out.exists()
 
 
