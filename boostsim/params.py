@@ -15,6 +15,7 @@ as the SSP ``BaseUnit`` of the system's Units gives the SI value.
 from __future__ import annotations
 
 import difflib
+import re
 from dataclasses import dataclass
 from typing import Any, Iterable, Optional
 
@@ -83,6 +84,8 @@ def convert_overrides(system: Any, overrides: Iterable[str]) -> tuple[list[str],
                                  f"{near(var_name, settable)} (boostsim params lists the parameters)")
         number, _, unit = raw.partition(" ")
         unit = unit.strip()
+        if not unit and var is not None and var.type == "Real":  # "15deg": a known unit without the space
+            number, unit = _split_value(raw, display_units(model, comp, var.unit_name))
         if var is None or var.type != "Real" or not unit:
             out.append(f"{name}={raw}")
             if var is not None and var.type == "Real" and var.unit_name not in (None, "1"):
@@ -105,6 +108,19 @@ def convert_overrides(system: Any, overrides: Iterable[str]) -> tuple[list[str],
         out.append(f"{name}={si!r}")
         echo.append(f"{name} = {_fmt(x)} {unit} = {_fmt(si)} {var.unit_name}")
     return out, echo
+
+
+#: a number and the unit right after it, without a space ("15deg", "1.1e6lbf")
+_VALUE_WITH_UNIT = re.compile(r"([-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?)([A-Za-z%].*)")
+
+
+def _split_value(raw: str, known: Iterable[str]) -> tuple[str, str]:
+    """(number, unit) of a --set value typed without a space, when the unit is one of ``known``;
+    else (raw, ''): a bare number (SI), or a value the caller reports as not a number."""
+    m = _VALUE_WITH_UNIT.fullmatch(raw.strip())
+    if m and m.group(2) in known:
+        return m.group(1), m.group(2)
+    return raw, ""
 
 
 def unshared_changes(system: Any, overrides: Iterable[str]) -> list[str]:

@@ -93,6 +93,8 @@ def test_set_with_units(work: Path):
     assert "Vehicle.thrust is changed but" not in r.stderr
     s = json.loads((work / "units" / "summary.json").read_text())
     assert s["reference"]["m0_slug"] == pytest.approx(21000)
+    r = _set(work, "Vehicle.alpha=3deg", "Guidance.alpha=3deg", out="nospace")  # as people type it
+    assert r.returncode == 0 and "set Vehicle.alpha = 3 deg = 0.05235987756 rad" in r.stdout, r.stderr
     r = _set(work, "Vehicle.thrust=4448221.6152605", out="si")  # a bare number stays SI
     assert r.returncode == 0 and "set Vehicle.thrust = 4448221.615 N" in r.stdout
 
