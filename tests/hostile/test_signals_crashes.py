@@ -173,13 +173,15 @@ def test_second_run_into_the_same_out_dir_is_refused(faulty_fmu: Path, tmp_path:
 
 
 def test_ctrl_c_with_the_python_guidance_is_an_interrupt_not_an_fmu_error(build_dir: Path, tmp_path: Path) -> None:
-    """Ctrl-C reaches the whole foreground process group; the mission keeps its data and says why it ended."""
+    """Ctrl-C reaches the whole foreground process group; the mission keeps its data and says why it ended.
+    (0.01 s steps: the nominal at 0.1 s flies in under a second, too short to be sure the signal lands in
+    flight.)"""
     tmp = tmp_path / "tmp"
     tmp.mkdir()
     out = tmp_path / "out"
     env = dict(os.environ, TMPDIR=str(tmp), PYTHONWARNINGS="ignore")
     proc = subprocess.Popen([sys.executable, "-m", "boostsim.cli", "run", str(build_dir / "BoostAscent.ssp"),
-                             "--out", str(out), "--no-progress"], cwd=tmp_path, env=env, stdout=subprocess.PIPE,
+                             "--out", str(out), "--no-progress", "--step", "0.01"], cwd=tmp_path, env=env, stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True, start_new_session=True)
     _wait_for_rows(out, 50, proc, timeout=120)
     os.killpg(proc.pid, signal.SIGINT)  # what a terminal sends
