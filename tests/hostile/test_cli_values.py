@@ -152,3 +152,18 @@ def test_bad_paths(args: list[str], first: str, build_dir: Path, tmp_path: Path,
     r = cli(args, capsys)
     r.assert_clean()
     assert r.code == 2 and r.first_error == first, r.err
+
+
+@pytest.mark.parametrize("args, first", [
+    (["--set", "Guidance.theta_rate_max=-1"], "error: override 'Guidance.theta_rate_max': -1 is outside [0, inf] rad/s"),
+    (["--set", "Guidance.slope_from_model=maybe"],
+     "error: override 'Guidance.slope_from_model': value 'maybe' is not a valid Boolean"),
+])
+def test_bad_c_guidance_setting_is_exit_2_before_flying(args, first: str, build_dir: Path, tmp_path: Path,
+                                                        private_tmp: Path, capsys) -> None:
+    """GuidanceC's command-smoothness parameters are checked like every other value."""
+    out = tmp_path / "out"
+    r = cli(["run", build_dir / "BoostAscent-CGuidance.ssp", "--out", out, "--no-progress", *args], capsys)
+    r.assert_clean()
+    assert r.code == 2 and r.first_error.startswith(first), r.err
+    assert not out.exists()
