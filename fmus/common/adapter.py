@@ -18,9 +18,10 @@ from __future__ import annotations
 
 import functools
 import math
+import operator
 import sys
 from dataclasses import dataclass
-from typing import Any, Callable, Optional
+from typing import Any, Callable, Optional, Sequence
 from xml.etree.ElementTree import Element, SubElement
 
 from pythonfmu import Boolean, Fmi2Causality, Fmi2Slave, Fmi2Variability, Integer, Real
@@ -87,11 +88,19 @@ def _locking_fixed_parameters(function: Callable[..., Any]) -> Callable[..., Any
 
 
 class FmuAdapter(Fmi2Slave):
-    """Base class of the project's Python FMUs."""
+    """Base class of the project's Python FMUs.
+
+    A Real output declared with ``slot=i`` reads ``self.real_slots[i]``: a model that computes all its
+    outputs at once keeps them in that sequence (of floats), and fmi2GetReal of slot outputs only is one
+    item lookup instead of a getter call per variable."""
+
+    #: the values of the Real outputs declared with a ``slot`` (kept current by the subclass)
+    real_slots: Sequence[float] = ()
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__(**kwargs)
         self._specs: dict[str, VariableSpec] = {}
+        self._slots: dict[int, int] = {}  # value reference -> slot of a slot output
         self.error_count = 0
         self._status_channel = embedded.status_channel(self.resources)
 
@@ -166,19 +175,27 @@ class FmuAdapter(Fmi2Slave):
     set_string = _guard("fmi2SetString", Fmi2Slave.set_string, lambda args: None)
 
     def _get_real(self, vrs: list[int]) -> list[float]:
-        """Fmi2Slave.get_real with the getters looked up once (a master reads every output every step)."""
-        cached = self.__dict__.get("_real_getters")
-        if cached is None or cached[1] != len(self.vars):  # (re)built when variables were registered
-            cached = self._real_getters = (
-                {vr: var.getter for vr, var in self.vars.items() if isinstance(var, Real)}, len(self.vars))
-        real = cached[0]
-        try:
-            return [float(real[vr]()) for vr in vrs]
-        except KeyError:
-            missing = [vr for vr in vrs if vr not in real]
-            if not missing:  # a KeyError from inside a getter
-                raise
-            raise TypeError(f"Variable with valueReference={missing[0]} is not of type Real!") from None
+        """Fmi2Slave.get_real with what to read planned once per list of value references (a master reads
+        the same outputs every step): slot outputs from :attr:`real_slots`, the others by their getters."""
+        plans = self.__dict__.get("_real_plans")
+        if plans is None or plans[0] != len(self.vars) or len(plans[1]) > 64:  # (re)planned when variables change
+            plans = self._real_plans = (len(self.vars), {})
+        key = tuple(vrs)
+        plan = plans[1].get(key)
+        if plan is None:
+            plan = plans[1][key] = self._plan_get_real(key)
+        return plan()
+
+    def _plan_get_real(self, vrs: tuple[int, ...]) -> Callable[[], list[float]]:
+        real = {vr: var for vr, var in self.vars.items() if isinstance(var, Real)}
+        missing = [vr for vr in vrs if vr not in real]
+        if missing:
+            raise TypeError(f"Variable with valueReference={missing[0]} is not of type Real!")
+        if len(vrs) > 1 and all(vr in self._slots for vr in vrs):
+            read = operator.itemgetter(*(self._slots[vr] for vr in vrs))
+            return lambda: list(read(self.real_slots))
+        getters = [real[vr].getter for vr in vrs]
+        return lambda: [float(getter()) for getter in getters]
 
     get_real = _guard("fmi2GetReal", _get_real, lambda args: [math.nan] * len(args[0]))
     get_integer = _guard("fmi2GetInteger", Fmi2Slave.get_integer, lambda args: [0] * len(args[0]))
@@ -201,8 +218,14 @@ class FmuAdapter(Fmi2Slave):
         initial: Optional[str] = None,
         getter: Optional[Callable[[], Any]] = None,
         setter: Optional[Callable[[Any], None]] = None,
+        slot: Optional[int] = None,
     ) -> None:
-        """Register one variable; the value lives in the attribute ``name`` unless a getter is given."""
+        """Register one variable; the value lives in the attribute ``name`` unless a getter is given, or, for a
+        Real output with a ``slot``, in ``self.real_slots[slot]``."""
+        if slot is not None:
+            if type_ != "Real" or causality != "output" or getter is not None:
+                raise ValueError(f"variable {name!r}: a slot is for a Real output without a getter")
+            getter = lambda: self.real_slots[slot]  # noqa: E731
         if unit is not None and unit not in UNITS:
             raise ValueError(f"variable {name!r}: unknown unit {unit!r}")
         if display_unit is not None and display_unit not in UNITS[unit][1]:
@@ -224,6 +247,8 @@ class FmuAdapter(Fmi2Slave):
         var = _TYPES[type_](name, **kwargs)
         self.register_variable(var)
         self._specs[name] = VariableSpec(unit, display_unit, minimum, maximum)
+        if slot is not None:
+            self._slots[var.value_reference] = slot
         if causality == "parameter" and variability == "fixed" and var.setter is not None:
             var.setter = self._fixed_setter(name, var.setter)
 

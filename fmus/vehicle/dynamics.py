@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, fields, replace
-from typing import Callable
+from typing import Callable, Optional, Sequence
 
 from . import actuator, aero, atmosphere, earth
 from .constants import BETA, DEG, FT, G0, LBF, MU_EARTH, OMEGA_EARTH, R_EARTH, RHO0, SLUG, DRAG_C1, DRAG_C2
@@ -158,6 +158,22 @@ class Observation:
     specific_energy: float = 0.0
     angular_momentum: float = 0.0
 
+    @classmethod
+    def from_values(cls, values: Sequence[float]) -> "Observation":
+        """The Observation of a flat :data:`OBSERVATION_VALUES` sequence (position and velocity unpacked)."""
+        return cls(values[0], (values[1], values[2], values[3]), (values[4], values[5], values[6]), *values[7:])
+
+    def values(self) -> tuple[float, ...]:
+        """The flat sequence :meth:`from_values` reads."""
+        return (self.t, *self.position, *self.velocity, *(getattr(self, name) for name in OBSERVATION_VALUES[7:]))
+
+
+#: the fields of an :class:`Observation` as :meth:`Vehicle.observe_values` gives them: ``position`` and
+#: ``velocity`` unpacked into their inertial components
+OBSERVATION_VALUES: tuple[str, ...] = (
+    "t", "x_i", "y_i", "z_i", "vx_i", "vy_i", "vz_i",
+    *(f.name for f in fields(Observation) if f.name not in ("t", "position", "velocity")))
+
 
 @dataclass
 class _Forces:
@@ -213,6 +229,7 @@ class Vehicle:
         self._cl_by_regime = (aero.lift_coefficient(0.0, p.alpha, self._geo),
                               aero.lift_coefficient(1.0, p.alpha, self._geo), self._cl_hyper)
         self._acceleration = self._make_acceleration()
+        self._observation = self._make_observation()
 
     def set_alpha(self, alpha: float) -> None:
         """Change the angle of attack in flight (a tunable parameter)."""
@@ -307,6 +324,7 @@ class Vehicle:
         perturbed, density_scale, density_wave1, density_wave2, density_wave_top = (
             self._density_perturbed, p.density_scale, p.density_wave1, p.density_wave2, p.density_wave_top)
         cl_subsonic, cl_supersonic, cl_hypersonic = self._cl_by_regime
+        neg_omega, neg_mu = -omega, -mu  # (negation is exact: -a * b == (-a) * b, -a / b == (-a) / b)
         general = self._acceleration_general
         sqrt, exp, hypot = math.sqrt, math.exp, math.hypot
         wind_speed_at, density_factor, speed_of_sound = (atmosphere.wind_speed_at, atmosphere.density_factor,
@@ -337,7 +355,7 @@ class Vehicle:
             fx = thrust * (cos_t * hx + sin_t * rx)
             fy = thrust * (cos_t * hy + sin_t * ry)
             fz = thrust * (cos_t * hz + sin_t * rz)
-            ex, ey, ez = vx - -omega * y, vy - omega * x, vz - 0.0  # V_e = V - Omega x r
+            ex, ey, ez = vx - neg_omega * y, vy - omega * x, vz  # V_e = V - Omega x r (vz - 0.0 is vz)
             h = rn - r_earth
             if wind_speed != 0.0:  # relative to the air, which moves east (as :meth:`_forces`)
                 w = wind_speed_at(h, wind_speed, wind_altitude, wind_width) / hypot(x, y)
@@ -369,10 +387,11 @@ class Vehicle:
                     lx, ly, lz = lx / ln, ly / ln, lz / ln
                 else:
                     lx = ly = lz = 0.0
-                fx += -drag * ex + lift * lx
-                fy += -drag * ey + lift * ly
-                fz += -drag * ez + lift * lz
-            k = -mu / (rn * rn * rn)  # inverse-square gravity
+                drag = -drag
+                fx += drag * ex + lift * lx
+                fy += drag * ey + lift * ly
+                fz += drag * ez + lift * lz
+            k = neg_mu / (rn * rn * rn)  # inverse-square gravity
             return ((fx + m * (k * x)) / m, (fy + m * (k * y)) / m, (fz + m * (k * z)) / m, -thrust / exhaust_speed)
 
         return acceleration
@@ -448,6 +467,137 @@ class Vehicle:
     # -- observation --------------------------------------------------------------------
     def observe(self) -> Observation:
         """All outputs at the current state, with the controls of the last step."""
+        return Observation.from_values(self.observe_values())
+
+    def observe_values(self) -> tuple[float, ...]:
+        """:meth:`observe` as a flat tuple in :data:`OBSERVATION_VALUES` order (what the FMU reads every step)."""
+        theta_t, throttle = self._controls
+        a = self.actuator
+        if a is not None and math.isfinite(a.angle):
+            theta_t = a.angle
+        x, y, z, vx, vy, vz, m = self.state
+        values = self._observation(x, y, z, vx, vy, vz, m, self.t, theta_t, throttle,
+                                   self.lifted_off and not self.impacted)
+        return values if values is not None else self._observe_general().values()
+
+    def _make_observation(self) -> Callable[..., Optional[tuple[float, ...]]]:
+        """:meth:`_observe_general` in scalar form for the current parameters (rebuilt when they change):
+        ``observation(x, y, z, vx, vy, vz, m, t, theta_t, throttle, accelerating)`` gives the values of
+        :data:`OBSERVATION_VALUES`, or None where the body axes, the thrust's horizontal or the air-relative
+        velocity are degenerate (at rest, vertical flight), which :meth:`_observe_general` handles.
+
+        The same floating-point operations in the same order as :meth:`_observe_general` and
+        :meth:`_forces` (so every output is bit-identical, tests/vehicle/test_vehicle_speed.py), without a
+        tuple, call or matrix per vector operation: the Observation of every step costs a third as much."""
+        p = self.params
+        r_earth, mu, m_burnout, full_thrust, omega = p.r_earth, p.mu, p.burnout_mass_ratio * p.m0, p.thrust, p.omega
+        rho0, beta, drag_area, wing_area, exhaust_speed = p.rho0, p.beta, self._drag_area, p.wing_area, p.isp * p.g0
+        lift_scale, wind_speed, wind_altitude, wind_width = p.lift_scale, p.wind_speed, p.wind_altitude, p.wind_width
+        perturbed, density_scale, density_wave1, density_wave2, density_wave_top = (
+            self._density_perturbed, p.density_scale, p.density_wave1, p.density_wave2, p.density_wave_top)
+        cl_subsonic, cl_supersonic, cl_hypersonic = self._cl_by_regime
+        mu_squared, half_pi = mu * mu, 0.5 * math.pi
+        sqrt, exp, hypot, sin, cos, asin, atan2, inf = (math.sqrt, math.exp, math.hypot, math.sin, math.cos,
+                                                        math.asin, math.atan2, math.inf)
+        wind_speed_at, density_factor, speed_of_sound = (atmosphere.wind_speed_at, atmosphere.density_factor,
+                                                         atmosphere.speed_of_sound)
+
+        def observation(x: float, y: float, z: float, vx: float, vy: float, vz: float, m_state: float, t: float,
+                        theta_t: float, throttle: float, accelerating: bool) -> Optional[tuple[float, ...]]:
+            rn = sqrt(x * x + y * y + z * z)
+            vv = vx * vx + vy * vy + vz * vz
+            vn = sqrt(vv)
+            # body axes (earth.body_axes): x_b along v, the trajectory-plane normal n = unit(r x v)
+            nx, ny, nz = y * vz - z * vy, z * vx - x * vz, x * vy - y * vx
+            nn = sqrt(nx * nx + ny * ny + nz * nz)
+            if not nn > 1e-14 * rn * vn:
+                return None
+            bx, by, bz = vx / vn, vy / vn, vz / vn
+            ux, uy, uz = nx / nn, ny / nn, nz / nn
+            zx, zy, zz = uy * bz - uz * by, uz * bx - ux * bz, ux * by - uy * bx  # z_b = n x x_b
+            rx, ry, rz = x / rn, y / rn, z / rn
+            # the thrust's horizontal (r_hat x x_b) x r_hat
+            cx, cy, cz = ry * bz - rz * by, rz * bx - rx * bz, rx * by - ry * bx
+            hx, hy, hz = cy * rz - cz * ry, cz * rx - cx * rz, cx * ry - cy * rx
+            hn = sqrt(hx * hx + hy * hy + hz * hz)
+            if hn <= 1e-12:
+                return None
+            hx, hy, hz = hx / hn, hy / hn, hz / hn
+            # forces (:meth:`_forces`)
+            burning = m_state > m_burnout
+            m = m_state if burning else m_burnout
+            h = rn - r_earth
+            k = -mu / (rn * rn * rn)
+            thrust = full_thrust * throttle if burning else 0.0
+            ct, st = cos(theta_t), sin(theta_t)
+            fx = thrust * (ct * hx + st * rx)
+            fy = thrust * (ct * hy + st * ry)
+            fz = thrust * (ct * hz + st * rz)
+            sx, sy = -omega * y, omega * x  # Omega x r
+            ex, ey, ez = vx - sx, vy - sy, vz - 0.0  # V_e
+            ax, ay, az = ex, ey, ez  # relative to the air
+            if wind_speed != 0.0:
+                w = wind_speed_at(h, wind_speed, wind_altitude, wind_width) / hypot(x, y)
+                ax, ay = ax + w * y, ay - w * x
+            an = sqrt(ax * ax + ay * ay + az * az)
+            if not an > 1e-9:
+                return None
+            rho = rho0 * exp(beta * h)
+            if perturbed:
+                rho *= density_factor(h, density_scale, density_wave1, density_wave2, density_wave_top)
+            q = 0.5 * rho * an * an
+            mach = an / speed_of_sound(h)
+            drag = q * drag_area  # Appendix C
+            cl = cl_subsonic if mach < 1.0 else cl_supersonic if mach < 5.0 else cl_hypersonic
+            lift = q * wing_area * lift_scale * cl
+            ax, ay, az = ax / an, ay / an, az / an
+            up = rx * ax + ry * ay + rz * az
+            lx, ly, lz = rx - up * ax, ry - up * ay, rz - up * az
+            ln = sqrt(lx * lx + ly * ly + lz * lz)
+            if ln > 1e-12:
+                lx, ly, lz = lx / ln, ly / ln, lz / ln
+            else:
+                lx = ly = lz = 0.0
+            fx += -drag * ax + lift * lx
+            fy += -drag * ay + lift * ly
+            fz += -drag * az + lift * lz
+            sensed_x = (fx * bx + fy * by + fz * bz) / m
+            sensed_z = (fx * zx + fy * zy + fz * zz) / m
+            tx, ty, tz = fx + m * (k * x), fy + m * (k * y), fz + m * (k * z)
+            force_x = tx * bx + ty * by + tz * bz  # Eqs. (3), (5)
+            force_z = tx * zx + ty * zy + tz * zz
+            # Earth-fixed position and velocity (C_i^e, earth.matvec with its zero terms: signed zeros kept)
+            c, s = cos(omega * t), sin(omega * t)
+            px, py, pz = c * x + s * y + 0.0 * z, -s * x + c * y + 0.0 * z, 0.0 * x + 0.0 * y + 1.0 * z
+            latitude = asin(max(-1.0, min(1.0, pz / sqrt(px * px + py * py + pz * pz))))
+            longitude = atan2(py, px)
+            en = sqrt(ex * ex + ey * ey + ez * ez)
+            h_dot = rx * vx + ry * vy + rz * vz
+            if en > 1e-9:
+                gamma_e = asin(max(-1.0, min(1.0, (rx * ex + ry * ey + rz * ez) / en)))
+                qx, qy, qz = c * ex + s * ey + 0.0 * ez, -s * ex + c * ey + 0.0 * ez, 0.0 * ex + 0.0 * ey + 1.0 * ez
+                sl, cl_, so, co = sin(latitude), cos(latitude), sin(longitude), cos(longitude)
+                heading = atan2(-so * qx + co * qy + 0.0 * qz, -sl * co * qx + -sl * so * qy + cl_ * qz)
+            else:
+                gamma_e, heading = 0.0, half_pi
+            # osculating orbit (earth.orbit_apsides)
+            energy = 0.5 * vv - mu / rn
+            h2 = nx * nx + ny * ny + nz * nz
+            e = sqrt(max(0.0, 1.0 + 2.0 * energy * h2 / mu_squared))
+            r_perigee = h2 / (mu * (1.0 + e))
+            r_apogee = h2 / (mu * (1.0 - e)) if e < 1.0 else inf
+            return (t, x, y, z, vx, vy, vz, h, latitude, longitude, vn, en,
+                    asin(max(-1.0, min(1.0, h_dot / vn))), gamma_e, heading, h_dot,
+                    ((tx / m) * vx + (ty / m) * vy + (tz / m) * vz) / vn if accelerating else 0.0,
+                    q, mach, m_state, thrust, lift, drag, force_x, force_z, sensed_x, sensed_z,
+                    hypot(sensed_x, sensed_z), r_apogee - r_earth, r_perigee - r_earth, e,
+                    0.5 * vn * vn - mu / rn, nn)
+
+        return observation
+
+    def _observe_general(self) -> Observation:
+        """All outputs at the current state (the general form, every case; :meth:`observe_values` is the
+        same in scalar form where the frames are defined)."""
         p = self.params
         s = self.state
         theta_t, throttle = self._controls

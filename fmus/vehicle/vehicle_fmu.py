@@ -13,7 +13,7 @@ from dataclasses import fields
 from pythonfmu import DefaultExperiment
 
 from fmus.common.adapter import FmuAdapter, FmuInputError
-from fmus.vehicle.dynamics import PARAMETER_RANGES, Observation, Vehicle as VehicleModel, VehicleParams
+from fmus.vehicle.dynamics import OBSERVATION_VALUES, PARAMETER_RANGES, Vehicle as VehicleModel, VehicleParams
 
 # parameter name -> (unit, display unit, description)
 PARAMETERS = {
@@ -91,6 +91,17 @@ OUTPUTS = {
 }
 
 UNBOUND_APOGEE = 1e12  # m, stands for "no apogee" so that outputs stay finite
+_APOGEE = OBSERVATION_VALUES.index("apogee_altitude")
+#: the outputs of the actuator, after the Observation's values in ``real_slots``
+_ACTUATOR_OUTPUTS = ("theta_T_achieved", "theta_T_rate")
+
+
+def _slot(attr) -> int:
+    """The slot of an Observation attribute (or ``(vector, component)``) in ``Vehicle.real_slots``."""
+    if isinstance(attr, tuple):
+        vec, i = attr
+        return OBSERVATION_VALUES.index({"position": "x_i", "velocity": "vx_i"}[vec]) + i
+    return OBSERVATION_VALUES.index(attr)
 
 
 class Vehicle(FmuAdapter):
@@ -125,16 +136,15 @@ class Vehicle(FmuAdapter):
                      minimum=0.0, maximum=1.0, setter=self._set_throttle)
         self.model = VehicleModel(defaults)
         self._initialized = False  # set by exit_initialization_mode: alpha then goes to the model
-        self.obs: Observation = self.model.observe()
+        self._observe()
+        # every Real output is a slot: the Observation's values, then the actuator's (_observe, _observe_actuator)
         for name, (attr, unit, disp, desc) in OUTPUTS.items():
-            self.declare(name, "output", desc, unit=unit, display_unit=disp, initial="calculated",
-                         getter=self._output_getter(attr))
-        for name, attr, unit, disp, desc in (
-                ("theta_T_achieved", "theta_achieved", "rad", "deg",
-                 "Thrust angle above the local horizontal reached by the actuator (the command if tvc_ideal)"),
-                ("theta_T_rate", "theta_rate", "rad/s", "deg/s", "Rate of the achieved thrust angle (0 if tvc_ideal)")):
-            self.declare(name, "output", desc, unit=unit, display_unit=disp, initial="calculated",
-                         getter=self._model_getter(attr))
+            self.declare(name, "output", desc, unit=unit, display_unit=disp, initial="calculated", slot=_slot(attr))
+        for i, (name, desc) in enumerate(zip(_ACTUATOR_OUTPUTS, (
+                "Thrust angle above the local horizontal reached by the actuator (the command if tvc_ideal)",
+                "Rate of the achieved thrust angle (0 if tvc_ideal)"))):
+            self.declare(name, "output", desc, unit="rad" if i == 0 else "rad/s", display_unit="deg" if i == 0 else "deg/s",
+                         initial="calculated", slot=len(OBSERVATION_VALUES) + i)
         self.impact = False
         self.burnout = False
         self.lifted_off = False
@@ -163,7 +173,7 @@ class Vehicle(FmuAdapter):
         except ValueError:
             return  # reported, naming the parameter, by exit_initialization_mode
         self.model.set_params(params)
-        self.obs = self.model.observe()
+        self._observe()
 
     def _set_alpha(self, value):
         self.alpha = self.check_finite("alpha", value)
@@ -174,23 +184,25 @@ class Vehicle(FmuAdapter):
 
     def _set_theta(self, value):
         self.theta_T = self.check_finite("theta_T", value)
+        if self.model.t == 0.0:  # before the first step the actuator's output is the command
+            self._observe_actuator()
 
     def _set_throttle(self, value):
         self.throttle = self.check_finite("throttle", value)  # [0, 1]: declared range, checked on set
 
-    # -- getters ---------------------------------------------------------------------------
-    def _output_getter(self, attr):
-        if isinstance(attr, tuple):
-            vec, i = attr
-            return lambda: getattr(self.obs, vec)[i]
-        if attr == "apogee_altitude":
-            return lambda: self.obs.apogee_altitude if math.isfinite(self.obs.apogee_altitude) else UNBOUND_APOGEE
-        return lambda: getattr(self.obs, attr)
+    # -- outputs ---------------------------------------------------------------------------
+    def _observe(self) -> None:
+        """The outputs of the model's current state (``real_slots``)."""
+        values = self.model.observe_values()
+        if not math.isfinite(values[_APOGEE]):
+            values = (*values[:_APOGEE], UNBOUND_APOGEE, *values[_APOGEE + 1:])
+        self._observation = values
+        self._observe_actuator()
 
-    def _model_getter(self, attr):
-        if attr == "theta_achieved":  # before the first step the actuator sits at the command
-            return lambda: self.theta_T if self.model.t == 0.0 else self.model.theta_achieved
-        return lambda: getattr(self.model, attr)
+    def _observe_actuator(self) -> None:
+        model = self.model  # before the first step the actuator sits at the command
+        self.real_slots = (*self._observation, self.theta_T if model.t == 0.0 else model.theta_achieved,
+                           model.theta_rate)
 
     def _flag_getter(self, name):
         return lambda: getattr(self.model, {"impact": "impacted", "burnout": "burned_out",
@@ -206,10 +218,10 @@ class Vehicle(FmuAdapter):
             self.log_error(f"Vehicle parameter rejected: {exc}")
             raise FmuInputError(str(exc)) from exc  # already logged: once, naming the parameter
         self.model.set_params(params)
-        self.obs = self.model.observe()
+        self._observe()
         self._initialized = True
 
     def do_step(self, current_time, step_size):
         self.model.step(step_size, self.theta_T, self.throttle)
-        self.obs = self.model.observe()
+        self._observe()
         return True
