@@ -114,10 +114,19 @@ def validate(path: PathLike, system_file: Optional[str] = None) -> list[str]:
     return validate_path(path, system_file=system_file)
 
 
-def _stop_checks(execution: Execution) -> tuple[np.ndarray, np.ndarray, list[str]]:
-    rules = execution.model.stop_rules
-    idx = [execution.slot(r.variable.component, r.variable.name) for r in rules]
-    return np.array(idx, dtype=np.intp), np.array([r.threshold for r in rules]), [r.label for r in rules]
+def _stop_checks(execution: Execution) -> tuple[tuple[int, float, str], ...]:
+    """``(slot, threshold, label)`` of every stop rule, in rule order."""
+    return tuple((execution.slot(r.variable.component, r.variable.name), float(r.threshold), r.label)
+                 for r in execution.model.stop_rules)
+
+
+def first_stop(value_at: Any, rules: tuple[tuple[int, float, str], ...]) -> Optional[str]:
+    """The label of the first rule whose output is above its threshold (``value_at(slot)``: a Python float
+    of the value buffer), else None; a few Python comparisons cost a fifth of one numpy gather."""
+    for slot, threshold, label in rules:
+        if value_at(slot) > threshold:
+            return label
+    return None
 
 
 def run(system_path: Union[PathLike, System], *, step: Optional[float] = None, stop_time: Optional[float] = None,
@@ -225,8 +234,8 @@ def _run(system: System, step: Optional[float], stop_time: Optional[float], algo
     failed = False
     try:
         values = execution.values
-        stop_idx, stop_thr, stop_labels = _stop_checks(execution)
-        has_stops = len(stop_idx) > 0
+        stop_rules = _stop_checks(execution)
+        value_at = values.item
         for obs in all_observers:
             obs.start(execution.signals, n_steps, system.start_time, t_end)
         try:
@@ -251,10 +260,10 @@ def _run(system: System, step: Optional[float], stop_time: Optional[float], algo
                 if terminations:  # an FMU asked to end the simulation (FMI 2.0 section 4.2.3)
                     reason = str(terminations[0])
                     break
-                if has_stops:
-                    hit = values[stop_idx] > stop_thr
-                    if hit.any():
-                        reason = f"stop condition {stop_labels[int(np.argmax(hit))]} at t={t_new!r}"
+                if stop_rules:
+                    label = first_stop(value_at, stop_rules)
+                    if label is not None:
+                        reason = f"stop condition {label} at t={t_new!r}"
                         break
             if stop.signal is not None and reason == "stop time":
                 status, reason = interrupted_status(stop.signal, t_new), "interrupted"

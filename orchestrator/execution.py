@@ -115,15 +115,24 @@ class LogMessage:
 
 
 class _Port:
-    """Pre-resolved value references and ctypes buffers of one variable type of one slave."""
+    """Pre-resolved value references and ctypes buffers of one variable type of one slave.
 
-    __slots__ = ("vr", "buf", "view", "n")
+    ``into``: the slots of the value buffer the values go to, when they have the port's type (float64):
+    the FMI call then writes them there itself (``direct``), without a copy per step."""
 
-    def __init__(self, ctype: Any, dtype: Any, vrs: list[int]) -> None:
+    __slots__ = ("vr", "buf", "view", "n", "direct")
+
+    def __init__(self, ctype: Any, dtype: Any, vrs: list[int], into: Optional[np.ndarray] = None) -> None:
         self.n = len(vrs)
         self.vr = (ctypes.c_uint * max(self.n, 1))(*vrs)
-        self.buf = (ctype * max(self.n, 1))()
-        self.view = np.frombuffer(self.buf, dtype=dtype, count=self.n)
+        self.direct = into is not None and self.n > 0 and into.dtype == np.dtype(dtype) and into.size == self.n \
+            and into.flags.c_contiguous and ctypes.sizeof(ctype) == into.itemsize
+        if self.direct:
+            self.buf = (ctype * self.n).from_buffer(into)
+            self.view = into
+        else:
+            self.buf = (ctype * max(self.n, 1))()
+            self.view = np.frombuffer(self.buf, dtype=dtype, count=self.n)
 
 
 @dataclass
@@ -208,14 +217,15 @@ class Slave:
         c = self.fmu.component
         base = self.position * TRACE_BASE
         pre = self.PREFIX
-        self._get = tuple((self._direct(f"{pre}Get{t}"), (c,) + self._array_args(p), p.view,
-                           self.out_slices[t], f"{pre}Get{t}", base + _CODE[f"{pre}Get{t}"])
+        self._get = tuple((self._direct(f"{pre}Get{t}"), (c,) + self._array_args(p), None if p.direct else p.view,
+                           self.out_slices[t], f"{pre}Get{t}", float(base + _CODE[f"{pre}Get{t}"]))
                           for t, p in self.outputs.items() if p.n)
         self._set = tuple((self._direct(f"{pre}Set{t}"), (c,) + self._array_args(p), p.view, self.in_src[t],
                            self.in_factor[t], self.in_offset[t], self.signal_type(t) == "Real", f"{pre}Set{t}",
-                           base + _CODE[f"{pre}Set{t}"])
+                           float(base + _CODE[f"{pre}Set{t}"]))
                           for t, p in self.inputs.items() if p.n)
-        self._step_code = base + _CODE[f"{pre}DoStep"]
+        self._step_code = float(base + _CODE[f"{pre}DoStep"])
+        self._trace = memoryview(self.trace)  # (item assignment: half the cost of the array's)
         self._step = self._direct(f"{pre}DoStep")
 
     def _direct(self, function: str) -> Callable[..., int]:
@@ -234,8 +244,8 @@ class Slave:
         return call
 
     def get_outputs(self, values: np.ndarray, t: float) -> None:
-        """Copy the slave's outputs into the value buffer (one FMI call per type)."""
-        trace = self.trace
+        """The slave's outputs into the value buffer (one FMI call per type; copied unless written there)."""
+        trace = self._trace
         for fn, args, view, sl, call, code in self._get:
             trace[0] = code
             trace[1] = t
@@ -248,7 +258,8 @@ class Slave:
                 raise FmuCallError(self.name, call, t, e) from e
             finally:
                 self.fmu_time += _perf() - t0
-            values[sl] = view
+            if view is not None:
+                values[sl] = view
         if self.strings_out:
             self._get_strings(t)
 
@@ -270,7 +281,7 @@ class Slave:
 
     def set_inputs(self, values: np.ndarray, t: float) -> None:
         """Set the slave's connected inputs from the value buffer (one FMI call per type)."""
-        trace = self.trace
+        trace = self._trace
         for fn, args, view, src, a, b, real, call, code in self._set:
             if real:
                 view[:] = a * values[src] + b
@@ -291,7 +302,7 @@ class Slave:
             self._set_strings(t)
 
     def do_step(self, t: float, h: float) -> None:
-        trace = self.trace
+        trace = self._trace
         trace[0] = self._step_code
         trace[1] = t
         t0 = _perf()
@@ -479,10 +490,11 @@ class Execution:
             slave.instantiate(start_time, stop_time, self.log, self._callbacks,
                               [c for c in categories if c in LOG_CATEGORIES])
             for t, (ctype, dtype) in cls.PORTS.items():
-                slave.outputs[t] = _Port(ctype, dtype, [v.value_reference for v in self._out_vars[name][t]])
-                slave.out_slices[t] = slice(self.slot(name, self._out_vars[name][t][0].name),
-                                            self.slot(name, self._out_vars[name][t][-1].name) + 1) \
+                slave.out_slices[t] = sl = slice(self.slot(name, self._out_vars[name][t][0].name),
+                                                 self.slot(name, self._out_vars[name][t][-1].name) + 1) \
                     if self._out_vars[name][t] else slice(0, 0)
+                slave.outputs[t] = _Port(ctype, dtype, [v.value_reference for v in self._out_vars[name][t]],
+                                         into=self.values[sl])
             outs = [(v.value_reference, self._string_slot[(name, v.name)])
                     for v in self.model.components[name].outputs("String")]
             if outs:

@@ -14,7 +14,7 @@ import time
 from pathlib import Path
 from typing import Optional, Union
 
-from .api import RunResult, _stop_checks, check_settings, load
+from .api import RunResult, _stop_checks, check_settings, first_stop, load
 from .execution import Execution, FmuCallError
 from .master import ALGORITHMS, master_order, step_count, step_times
 from .model import Assignment, Overrides, SystemModel, resolve
@@ -103,7 +103,8 @@ class Session:
         try:
             execution = self._prepare(values_to_set)
             values = execution.values
-            stop_idx, stop_thr, stop_labels = _stop_checks(execution)
+            stop_rules = _stop_checks(execution)
+            value_at = values.item
             recorder.start(execution.signals, n_steps, system.start_time, t_end)
             started = True
             execution.initialize(system.start_time)
@@ -119,10 +120,10 @@ class Session:
                 if terminations:  # an FMU asked to end the simulation
                     reason = str(terminations[0])
                     break
-                if len(stop_idx):
-                    hit = values[stop_idx] > stop_thr
-                    if hit.any():
-                        reason = f"stop condition {stop_labels[int(hit.argmax())]} at t={t_new!r}"
+                if stop_rules:
+                    label = first_stop(value_at, stop_rules)
+                    if label is not None:
+                        reason = f"stop condition {label} at t={t_new!r}"
                         break
         except FmuCallError as e:
             failed = True
