@@ -133,7 +133,7 @@ def run(system_path: Union[PathLike, System], *, step: Optional[float] = None, s
         algorithm: Optional[str] = None, overrides: Overrides = None, out_dir: Optional[PathLike] = None,
         progress: Optional[bool] = None, output_format: str = "csv", output_name: Optional[str] = None,
         observers: Optional[list[Observer]] = None, spool_path: Optional[PathLike] = None,
-        trace: Optional[np.ndarray] = None, stop: Optional[StopRequest] = None) -> RunResult:
+        trace: Optional[np.ndarray] = None, stop: Optional[StopRequest] = None, results_file: bool = True) -> RunResult:
     """Simulate a system with a fixed-step master.
 
     Parameters:
@@ -153,6 +153,9 @@ def run(system_path: Union[PathLike, System], *, step: Optional[float] = None, s
                        process that died was doing
         stop           a :class:`StopRequest` the caller sets (e.g. from its own signal handlers); default:
                        a new one that Ctrl-C sets while the run lasts (main thread only)
+        results_file   False: the recording goes to the spool only and the caller writes the results file
+                       in ``out_dir`` from it (a supervisor, :class:`orchestrator.recording.SpoolFollower`);
+                       String outputs still go to ``<out_dir>/<name>.strings.csv``
 
     Results stream to disk as the run goes: memory does not grow with the number of steps.
 
@@ -164,11 +167,11 @@ def run(system_path: Union[PathLike, System], *, step: Optional[float] = None, s
     try:
         if stop is not None:
             return _run(system, step, stop_time, algorithm, overrides, out_dir, progress, output_format, output_name,
-                        observers or [], spool_path, trace, stop)
+                        observers or [], spool_path, trace, stop, results_file)
         stop = StopRequest()
         with _sigint_requests_stop(stop):
             return _run(system, step, stop_time, algorithm, overrides, out_dir, progress, output_format, output_name,
-                        observers or [], spool_path, trace, stop)
+                        observers or [], spool_path, trace, stop, results_file)
     finally:
         if own:
             system.close()
@@ -203,7 +206,7 @@ def check_settings(system: System, step: Optional[float], stop_time: Optional[fl
 def _run(system: System, step: Optional[float], stop_time: Optional[float], algorithm: Optional[str],
          overrides: Overrides, out_dir: Optional[PathLike], progress: Optional[bool], output_format: str,
          output_name: Optional[str], observers: list[Observer], spool_path: Optional[PathLike],
-         trace: Optional[np.ndarray], stop: StopRequest) -> RunResult:
+         trace: Optional[np.ndarray], stop: StopRequest, results_file: bool = True) -> RunResult:
     h, t_end, algorithm = check_settings(system, step, stop_time, algorithm, output_format)
     model = resolve(system)
     values_to_set = model.start_values(model.overrides(overrides))  # validated before any FMU is loaded
@@ -213,7 +216,8 @@ def _run(system: System, step: Optional[float], stop_time: Optional[float], algo
     n_steps = step_count(system.start_time, t_end, h) + 1
     master_step = ALGORITHMS[algorithm]
     output_path = None if out_dir is None else Path(out_dir) / f"{output_name or system.name}.{output_format}"
-    recorder = Recorder(output_path, output_format, None if spool_path is None else Path(spool_path))
+    recorder = Recorder(output_path if results_file else None, output_format,
+                        None if spool_path is None else Path(spool_path))
     try:
         recorder.open()  # before any FMU is loaded: an unusable folder is a user mistake, found early
     except OSError as e:
@@ -295,6 +299,7 @@ def _run(system: System, step: Optional[float], stop_time: Optional[float], algo
     return RunResult(status=status, time=recorder.time, signals=recorder.columns(),
                      units={s.name: s.unit for s in execution.signals}, steps=done, wall_s=wall,
                      fmu_time_s=execution.fmu_time, stop_reason=reason, log=[str(m) for m in execution.log],
-                     output_path=output_path, algorithm=algorithm, step_size=h, loop_wall_s=loop_wall,
+                     output_path=output_path if results_file else None, algorithm=algorithm, step_size=h,
+                     loop_wall_s=loop_wall,
                      loop_fmu_s=loop_fmu, loop_fmu_by_component=loop_fmu_by_component,
                      strings={s.name: execution.strings[s.index] for s in execution.string_signals})

@@ -12,7 +12,9 @@ is produced, so memory does not grow with the length of a run:
   and ``__units__``) assembled column by column from the spool when the run ends.
 
 :func:`write_results` turns a spool into the CSV/NPZ file (used again by a supervisor whose
-simulation process died, see ``boostsim run``).  :class:`ProgressBar` shows a ``rich.progress`` bar.
+simulation process died, see ``boostsim run``); :class:`SpoolFollower` writes the CSV of a spool that
+another process is filling, as its rows arrive (a supervisor formats the CSV on its own core while the
+simulation runs).  :class:`ProgressBar` shows a ``rich.progress`` bar.
 """
 from __future__ import annotations
 
@@ -121,6 +123,44 @@ def write_results(path: Path, rows: np.ndarray, signals: list[Signal], fmt: str 
         for i in range(0, rows.shape[0], CHUNK_ROWS):
             _write_csv_rows(f, rows[i:i + CHUNK_ROWS], fmts)
     return path
+
+
+class SpoolFollower:
+    """The CSV of a spool that another process writes (:class:`Recorder` with ``path=None``), written as its
+    rows arrive: :meth:`update` appends the rows completed since the last call (and flushes). The same bytes as :func:`write_results` of the whole spool. The header is written at once;
+    raises OSError when the file cannot be written."""
+
+    def __init__(self, spool: Path, path: Path, signals: list[Signal]) -> None:
+        self._row_bytes = 8 * (len(signals) + 1)
+        self._fmts = _csv_formats(signals)
+        self._done = 0  # rows written
+        self._csv: Any = open(path, "w", newline="")
+        try:
+            self._csv.write(csv_header(signals) + "\n")
+            self._csv.flush()
+            self._spool = os.open(spool, os.O_RDONLY)
+        except BaseException:
+            self._csv.close()
+            raise
+
+    def update(self) -> None:
+        rows = os.fstat(self._spool).st_size // self._row_bytes
+        while self._done < rows:
+            n = min(rows - self._done, CHUNK_ROWS)
+            data = os.pread(self._spool, n * self._row_bytes, self._done * self._row_bytes)
+            n = len(data) // self._row_bytes
+            if n == 0:
+                break
+            chunk = np.frombuffer(data, dtype=np.float64, count=n * (self._row_bytes // 8)).reshape(n, -1)
+            _write_csv_rows(self._csv, chunk, self._fmts)
+            self._done += n
+        self._csv.flush()
+
+    def close(self) -> None:
+        if self._csv is not None:
+            self._csv.close()
+            os.close(self._spool)
+            self._csv = None
 
 
 class Recorder:

@@ -14,6 +14,9 @@
 * a child that dies (an FMU segfault, SIGKILL) gives ``Vehicle crashed (SIGSEGV) during fmi2DoStep
   at t=50.1`` from the trace; the results file is rewritten from the spool, so it holds every
   finished step;
+* with the system ``loaded`` and CSV results, this process writes the CSV from the spool as the rows
+  arrive (:class:`~orchestrator.recording.SpoolFollower`, every :data:`FOLLOW_SECONDS`) while the
+  child only simulates: the formatting, a third of the loop's cost, runs on another core;
 * the work folder is removed in every case.
 
 :func:`lock_out_dir` makes the output folder exclusive to one run (checked before anything runs).
@@ -40,6 +43,8 @@ from .errors import OrchestratorError
 
 #: seconds a child may take to stop after a forwarded signal before it is killed
 GRACE_SECONDS = 5.0
+#: the supervisor appends the child's new rows to the CSV at least this often
+FOLLOW_SECONDS = 0.05
 LOCK_FILE = ".boostsim.lock"
 #: signals that mean the child crashed (rather than was killed)
 CRASH_SIGNALS = {signal.SIGSEGV, signal.SIGBUS, signal.SIGFPE, signal.SIGILL, signal.SIGABRT}
@@ -103,7 +108,7 @@ def run_supervised(system_path: Path, *, out_dir: Path, output_name: str, output
     :class:`RunResult` and the name of the signal that interrupted the supervisor (None if none).  User mistakes found by the child raise OrchestratorError."""
     from .api import RunResult
     from .execution import traced_call
-    from .recording import read_signals_file, read_spool, write_results
+    from .recording import SpoolFollower, read_signals_file, read_spool, write_results
 
     out_dir = Path(out_dir)
     work = out_dir / f".run-{os.getpid()}"
@@ -112,14 +117,25 @@ def run_supervised(system_path: Path, *, out_dir: Path, output_name: str, output
     trace_path, spool, signals_file, outcome_file = (work / "trace.f64", work / "rows.f64", work / "signals.json",
                                                       work / "outcome.json")
     trace_path.write_bytes(bytes(16))
-    if loaded is not None:
-        _write_layout(loaded, signals_file)
     output_path = out_dir / f"{output_name}.{output_format}"
+    layout = None if loaded is None else _write_layout(loaded, signals_file)
+    follows = layout is not None and output_format == "csv"  # this process writes the CSV from the spool
+    follower: Optional[SpoolFollower] = None
+
+    def follow() -> None:
+        """Append the rows the child finished (from when it has opened its spool, where it would have
+        created the results file itself)."""
+        nonlocal follower
+        if follower is None and spool.is_file():
+            follower = SpoolFollower(spool, output_path, layout)
+        if follower is not None:
+            follower.update()
+
     job = {"system": str(Path(system_path).resolve()), "system_file": system_file, "out_dir": str(out_dir.resolve()), "output_name": output_name,
            "output_format": output_format, "step": step, "stop_time": stop_time, "algorithm": algorithm,
            "overrides": list(overrides or []), "progress": sys.stdout.isatty() if progress is None else progress,
            "spool": str(spool.resolve()), "trace": str(trace_path.resolve()), "signals": str(signals_file.resolve()),
-           "outcome": str(outcome_file.resolve())}
+           "outcome": str(outcome_file.resolve()), "results_file": not follows}
     env = {"TMPDIR": str((work / "tmp").resolve())}
     received: list[str] = []
     child: Any = None
@@ -142,10 +158,12 @@ def run_supervised(system_path: Path, *, out_dir: Path, output_name: str, output
         deadline = None
         while True:
             try:
-                rc = child.wait(timeout=0.2)
+                rc = child.wait(timeout=FOLLOW_SECONDS if follows else 0.2)
                 break
             except subprocess.TimeoutExpired:
                 pass
+            if follows:
+                follow()
             if received and deadline is None:
                 deadline = time.monotonic() + GRACE_SECONDS
             if deadline is not None and time.monotonic() > deadline:
@@ -177,7 +195,11 @@ def run_supervised(system_path: Path, *, out_dir: Path, output_name: str, output
             outcome = {"status": status, "stop_reason": "interrupted" if received else "error",
                        "steps": max(rows.shape[0] - 1, 0), "wall_s": wall, "fmu_time_s": 0.0, "log": [],
                        "algorithm": algorithm or "", "step_size": step or 0.0}
-        if (rc != 0 or not output_path.is_file()) and signals:  # the child could not complete the file
+        if follows:
+            follow()  # every row the child finished
+        if follower is not None:
+            follower.close()
+        elif (rc != 0 or not output_path.is_file()) and signals:  # the child could not complete the file
             write_results(output_path, rows, signals, output_format)
         cols = {s.name: (rows[:, j].astype(np.int64) if s.type == "Integer" else rows[:, j].astype(bool)
                          if s.type == "Boolean" else rows[:, j]) for j, s in enumerate(signals, start=1)}
@@ -195,13 +217,16 @@ def run_supervised(system_path: Path, *, out_dir: Path, output_name: str, output
         if child is not None and child.poll() is None:
             child.kill()
             child.wait()
+        if follower is not None:
+            follower.close()
         for s, h in previous.items():
             signal.signal(s, h)
         shutil.rmtree(work, ignore_errors=True)
 
 
-def _write_layout(system: Any, signals_file: Path) -> None:
-    """The master order and the recorded columns of ``system`` (what the spool's rows will hold)."""
+def _write_layout(system: Any, signals_file: Path) -> list:
+    """The master order and the recorded columns of ``system`` (what the spool's rows will hold); returns
+    the columns (:class:`~orchestrator.recording.Signal`)."""
     from .execution import Execution
     from .master import master_order
     from .model import resolve
@@ -209,7 +234,9 @@ def _write_layout(system: Any, signals_file: Path) -> None:
 
     order = master_order(list(system.components), system.order)
     signals_file.with_name("order.json").write_text(json.dumps(order))
-    write_signals_file(signals_file, Execution(resolve(system), order).signals)
+    signals = Execution(resolve(system), order).signals
+    write_signals_file(signals_file, signals)
+    return signals
 
 
 def _order(job: dict) -> list[str]:
@@ -239,7 +266,8 @@ def _child(job: dict, early: Optional[list[int]] = None) -> int:
             result = api.run(system, step=job["step"], stop_time=job["stop_time"], algorithm=job["algorithm"],
                              overrides=job["overrides"], out_dir=job["out_dir"], progress=job["progress"],
                              output_format=job["output_format"], output_name=job["output_name"],
-                             spool_path=job["spool"], trace=trace, stop=stop)
+                             spool_path=job["spool"], trace=trace, stop=stop,
+                             results_file=job.get("results_file", True))
         finally:
             system.close()
     except api.OrchestratorError as e:
