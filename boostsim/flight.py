@@ -6,8 +6,9 @@ Every command that flies a system goes through here:
   reference run): the system is loaded, its parameters resolved (the ``--set`` overrides checked),
   flown with :func:`orchestrator.run` and closed;
 * ``boostsim run`` checks first and then flies in a supervised child process: :func:`prepare`
-  (load, the caller's checks, used parameters, the run settings; closed) and :func:`fly_supervised`
-  (``--out`` locked, :func:`orchestrator.supervisor.run_supervised`, ``summary.json`` written).
+  (load, the caller's checks, used parameters, the run settings) and :func:`fly_supervised`
+  (``--out`` locked, :func:`orchestrator.supervisor.run_supervised`, ``summary.json`` written, the
+  system closed).
 
 A :class:`Flight` carries what came out: the run, the parameters it used and both summaries
 (:attr:`Flight.summary`, what ``boostsim run`` writes; :attr:`Flight.mission_summary`, the mission's
@@ -92,17 +93,21 @@ def scaled_overrides(system: Any, case: FlightCase, overrides: Sequence[str]) ->
 Check = Callable[[Any, list[str]], list[str]]
 
 
+def _prepared(system: Any, case: FlightCase, check: Optional[Check]) -> Prepared:
+    overrides = list(case.overrides)
+    if check is not None:
+        overrides = check(system, overrides)
+    overrides = scaled_overrides(system, case, overrides)
+    return Prepared(system, overrides, mission.used_parameters(system, overrides))
+
+
 @contextlib.contextmanager
 def _loaded(case: FlightCase, check: Optional[Check] = None) -> Iterator[Prepared]:
     import orchestrator
 
     system = orchestrator.load(case.system, case.system_file)
     try:
-        overrides = list(case.overrides)
-        if check is not None:
-            overrides = check(system, overrides)
-        overrides = scaled_overrides(system, case, overrides)
-        yield Prepared(system, overrides, mission.used_parameters(system, overrides))
+        yield _prepared(system, case, check)
     finally:
         system.close()
 
@@ -124,31 +129,41 @@ def prepare(case: FlightCase, check: Optional[Check] = None,
     """Everything that can be checked before a supervised flight: the system loads,
     ``check(system, overrides)`` (raises to refuse; returns the overrides to apply, e.g. converted to SI),
     the overrides apply (types, ranges), the run settings are valid, then ``after(prepared)``. The system
-    is closed again."""
+    stays open for :func:`fly_supervised` (a forked simulation process flies it as loaded here), which
+    closes it; it is closed here when a check refuses the case."""
+    import orchestrator
     from orchestrator.api import check_settings
 
-    with _loaded(case, check) as p:
+    system = orchestrator.load(case.system, case.system_file)
+    try:
+        p = _prepared(system, case, check)
         check_settings(p.system, case.step, case.stop_time, case.algorithm, case.output_format)
         if after is not None:
             after(p)
+    except BaseException:
+        system.close()
+        raise
     return p
 
 
-def fly_supervised(case: FlightCase, prepared: Prepared, convert_results: Optional[Callable[[Path], None]] = None
-                   ) -> tuple[Flight, Optional[str], Path]:
+def fly_supervised(case: FlightCase, prepared: Prepared, convert_results: Optional[Callable[[Path], None]] = None,
+                   meanwhile: Optional[Callable[[], None]] = None) -> tuple[Flight, Optional[str], Path]:
     """Fly a prepared case in a supervised child process into ``case.out_dir`` (locked meanwhile) and
     write ``summary.json`` there (after ``convert_results(results file)``, e.g. into paper units);
-    returns the flight, the signal that ended it (or None) and the summary path.
-    Raises :class:`orchestrator.OrchestratorError` for an unusable ``--out``, OSError when it cannot be written."""
+    returns the flight, the signal that ended it (or None) and the summary path. ``meanwhile``: called once
+    while the simulation process runs.
+    Raises :class:`orchestrator.OrchestratorError` for an unusable ``--out``, OSError when it cannot be written.
+    Closes ``prepared.system``."""
     from orchestrator.supervisor import lock_out_dir, run_supervised
 
     out = Path(case.out_dir if case.out_dir is not None else "out")
-    with lock_out_dir(out):
+    with contextlib.closing(prepared.system), lock_out_dir(out):
         result, signal_name = run_supervised(case.system, out_dir=out, output_name=case.output_name or "results",
                                              output_format=case.output_format, step=case.step,
                                              stop_time=case.stop_time, algorithm=case.algorithm,
                                              overrides=prepared.overrides, progress=case.progress,
-                                             system_file=case.system_file, loaded=prepared.system)
+                                             system_file=case.system_file, loaded=prepared.system,
+                                             meanwhile=meanwhile)
         flight = Flight(case, prepared.system, prepared.overrides, prepared.params, result)
         summary = flight.summary  # from the run's SI values, before any conversion of the file
         if convert_results is not None and result.output_path is not None and result.output_path.is_file():

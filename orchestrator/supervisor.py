@@ -34,7 +34,7 @@ import subprocess
 import sys
 import time
 from pathlib import Path
-from typing import Any, Iterator, Optional
+from typing import Any, Callable, Iterator, Optional
 
 import numpy as np
 
@@ -100,11 +100,13 @@ def run_supervised(system_path: Path, *, out_dir: Path, output_name: str, output
                    step: Optional[float] = None, stop_time: Optional[float] = None,
                    algorithm: Optional[str] = None, overrides: Optional[list[str]] = None,
                    progress: Optional[bool] = None, system_file: Optional[str] = None,
-                   loaded: Any = None) -> tuple[Any, Optional[str]]:
+                   loaded: Any = None, meanwhile: Optional[Callable[[], None]] = None) -> tuple[Any, Optional[str]]:
     """Run in a child process (see the module docstring); the caller holds :func:`lock_out_dir`.
 
-    ``loaded``: the same system already loaded by the caller (its recorded columns are then known
-    even if the child dies before it reports them).  Returns ``(result, signal_name)``: the
+    ``loaded``: the same system already loaded (and still open) by the caller: its recorded columns are
+    then known even if the child dies before it reports them, and a forked child flies it without
+    loading it again (a fresh interpreter loads it). ``meanwhile``: called once while the child runs (this
+    process would wait otherwise; e.g. to import what the caller needs afterwards).  Returns ``(result, signal_name)``: the
     :class:`RunResult` and the name of the signal that interrupted the supervisor (None if none).  User mistakes found by the child raise OrchestratorError."""
     from .api import RunResult
     from .execution import traced_call
@@ -148,6 +150,9 @@ def run_supervised(system_path: Path, *, out_dir: Path, output_name: str, output
 
     previous = {s: signal.signal(s, forward) for s in (signal.SIGINT, signal.SIGTERM)}
     wall0 = time.perf_counter()
+    global _loaded_for_child
+    _loaded_for_child = loaded if loaded is not None and (loaded._tmpdir is not None or
+                                                          Path(system_path).suffix.lower() != ".ssp") else None
     try:
         # own session: a terminal's Ctrl-C reaches the supervisor only, which forwards it once
         child = start_child("orchestrator.supervisor:_child", job, stderr_path=work / "stderr.txt", env=env,
@@ -155,6 +160,8 @@ def run_supervised(system_path: Path, *, out_dir: Path, output_name: str, output
         for name in received[:1]:  # arrived while the child was being started (not forwarded yet)
             with contextlib.suppress(ProcessLookupError):
                 child.send_signal(getattr(signal, name))
+        if meanwhile is not None:
+            meanwhile()
         deadline = None
         while True:
             try:
@@ -214,6 +221,7 @@ def run_supervised(system_path: Path, *, out_dir: Path, output_name: str, output
                            strings=dict(outcome.get("strings", {})))
         return result, (received[0] if received else None)
     finally:
+        _loaded_for_child = None
         if child is not None and child.poll() is None:
             child.kill()
             child.wait()
@@ -247,6 +255,9 @@ def _order(job: dict) -> list[str]:
 
 # -- the child (orchestrator.child: a fork of the supervisor, else a fresh interpreter) --------------
 
+#: the open system of the run being started (inherited by a forked child, None in a fresh interpreter)
+_loaded_for_child: Any = None
+
 
 def _child(job: dict, early: Optional[list[int]] = None) -> int:
     from . import api
@@ -259,7 +270,8 @@ def _child(job: dict, early: Optional[list[int]] = None) -> int:
     trace = np.memmap(job["trace"], dtype=np.float64, mode="r+", shape=(2,))
     outcome_path = Path(job["outcome"])
     try:
-        system = api.load(job["system"], job.get("system_file"))
+        reused = _loaded_for_child  # (its extracted files belong to the supervisor, which removes them)
+        system = reused if reused is not None else api.load(job["system"], job.get("system_file"))
         _write_layout(system, Path(job["signals"]))  # known before anything runs
         order = json.loads(Path(job["signals"]).with_name("order.json").read_text())
         try:
@@ -269,7 +281,8 @@ def _child(job: dict, early: Optional[list[int]] = None) -> int:
                              spool_path=job["spool"], trace=trace, stop=stop,
                              results_file=job.get("results_file", True))
         finally:
-            system.close()
+            if reused is None:
+                system.close()
     except api.OrchestratorError as e:
         outcome_path.write_text(json.dumps({"error": str(e)}))
         return 2
