@@ -112,6 +112,11 @@ class SystemOnWorker(WorkerPlugin):
     def setup(self, worker: Any = None) -> None:
         from orchestrator.session import Session
 
+        scratch = getattr(worker, "local_directory", None)
+        if scratch:
+            # everything this worker process extracts (the system, its FMUs) goes into the worker's scratch
+            # directory, which distributed removes with the worker, also with one that was killed
+            tempfile.tempdir = scratch
         path = self.ssp_path
         if self.ssp_bytes is not None:  # shipped: works on workers of other machines too
             self._dir = tempfile.mkdtemp(prefix="boostsim-mc-")

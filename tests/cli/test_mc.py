@@ -55,10 +55,18 @@ def c_ssp(build_dir: Path) -> Path:
 def reference(c_ssp: Path, tmp_path_factory) -> Path:
     """The campaign on a LocalCluster of 2 worker processes."""
     out = tmp_path_factory.mktemp("mc") / "two"
-    p = mc(str(c_ssp), "--runs", str(RUNS), "--seed", str(SEED), "--workers", "2", "--out", str(out))
+    tmp = tmp_path_factory.mktemp("mc-tmpdir")
+    p = mc(str(c_ssp), "--runs", str(RUNS), "--seed", str(SEED), "--workers", "2", "--out", str(out),
+           env={**os.environ, "TMPDIR": str(tmp)})
     assert p.returncode == 0, p.stderr
     assert "on 2 workers" in p.stdout
+    assert leftovers(tmp) == []
     return out
+
+
+def leftovers(tmp: Path) -> list[str]:
+    """What a campaign left in its TMPDIR besides distributed's scratch space (which distributed purges)."""
+    return sorted(p.name for p in tmp.iterdir() if p.name != "dask-scratch-space")
 
 
 def test_two_local_workers(reference: Path):
@@ -142,7 +150,11 @@ def test_killed_worker_is_recorded_crashed(c_ssp: Path, reference: Path, tmp_pat
 
     out = tmp_path / "killed"
     runs = 6
-    proc = start_mc(str(c_ssp), "--runs", str(runs), "--seed", str(SEED), "--workers", "2", "--out", str(out))
+    tmp = tmp_path / "tmpdir"
+    tmp.mkdir()
+    proc = subprocess.Popen([str(BIN / "boostsim"), "mc", str(c_ssp), "--runs", str(runs), "--seed", str(SEED),
+                             "--workers", "2", "--out", str(out), "--no-progress"], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, env={**os.environ, "TMPDIR": str(tmp)})
     wait_rows(out / "runs.csv", 1, proc)
     workers = [c for c in psutil.Process(proc.pid).children(recursive=True)
                if "spawn_main" in " ".join(c.cmdline())]
@@ -159,6 +171,7 @@ def test_killed_worker_is_recorded_crashed(c_ssp: Path, reference: Path, tmp_pat
         if r["outcome"] != "crashed" and r["run_id"] in ref:
             assert r == ref[r["run_id"]]
     assert "crashed" in (out / "mc_report.md").read_text()
+    assert leftovers(tmp) == []  # the killed worker's extracted system is in its scratch space, not left in /tmp
 
 
 BAD = {

@@ -61,14 +61,14 @@ def boostsim_validate(system: Path, *args: str) -> subprocess.CompletedProcess:
 
 
 def _worker(job: str, timeout: float = 120, **kwargs: Any) -> dict[str, np.ndarray]:
-    work = Path(tempfile.mkdtemp(prefix=f"interop-{job}-"))
-    spec, out = work / "spec.json", work / "result.npz"
-    spec.write_text(json.dumps({"out": str(out), **kwargs}))
-    proc = subprocess.run([sys.executable, "-m", "interop.engines", job, str(spec)], capture_output=True, text=True,
-                          timeout=timeout, cwd=HERE.parent)
-    assert proc.returncode == 0, f"{job} worker: exit {proc.returncode}\n{proc.stdout[-2000:]}\n{proc.stderr[-2000:]}"
-    with np.load(out) as data:
-        return {k: data[k] for k in data.files}
+    with tempfile.TemporaryDirectory(prefix=f"interop-{job}-") as tmp:
+        spec, out = Path(tmp) / "spec.json", Path(tmp) / "result.npz"
+        spec.write_text(json.dumps({"out": str(out), **kwargs}))
+        proc = subprocess.run([sys.executable, "-m", "interop.engines", job, str(spec)], capture_output=True,
+                              text=True, timeout=timeout, cwd=HERE.parent)
+        assert proc.returncode == 0, f"{job} worker: exit {proc.returncode}\n{proc.stdout[-2000:]}\n{proc.stderr[-2000:]}"
+        with np.load(out) as data:
+            return {k: data[k] for k in data.files}
 
 
 def fmpy_simulate(fmu: Path, step: float, stop: float, start: float = 0.0) -> dict[str, np.ndarray]:
