@@ -270,12 +270,6 @@ def _system_path(args: argparse.Namespace) -> "Path | int":
     return path
 
 
-def _import_table() -> None:
-    """What the summary table needs (rich, ~20 ms), imported while the simulation process runs."""
-    import rich.console  # noqa: F401
-    import rich.table  # noqa: F401
-
-
 class _Signalled(Exception):
     """SIGTERM while ``boostsim run`` checks its input (before the simulation process runs)."""
 
@@ -354,7 +348,7 @@ def _run(args: argparse.Namespace) -> int:
     to_paper = (lambda results: convert_results(results, paper_units(system))) if args.units == "paper" else None
     try:
         flown, signal_name, summary_path = flight.fly_supervised(case, prepared, convert_results=to_paper,
-                                                                 meanwhile=_import_table)
+                                                                 meanwhile=mission.summary_modules)
         result, summary = flown.result, flown.summary
     except OrchestratorError as e:
         _error(e)

@@ -31,7 +31,6 @@ from typing import Any, Mapping, Optional
 import numpy as np
 
 from fmus.common.units import DEG, FT, PSF, SLUG
-from fmus.guidance.computer import Phase  # the codes of the ICD's Guidance.phase output
 
 ALTITUDE_TOLERANCE_FT = 7000.0
 GAMMA_TOLERANCE_DEG = 1.0
@@ -244,8 +243,10 @@ def summarize(result: Any, m0_kg: Optional[float] = None, params: Optional[Mappi
     if m0_kg is None:
         m0_kg = params.get("Vehicle.m0")
     # the mission's targets: what the guidance was given, else (a flight-software FMU that does
-    # not expose them, e.g. GuidanceC) the mission's nominal values (the paper's, docs/guidance.md)
-    from fmus.guidance.computer import GuidanceSettings
+    # not expose them, e.g. GuidanceC) the mission's nominal values (the paper's, docs/guidance.md);
+    # Phase: the codes of the ICD's Guidance.phase output. (Imported here: the guidance package costs
+    # ~14 ms, which ``boostsim run`` spends while the simulation runs, see :func:`summary_modules`.)
+    from fmus.guidance.computer import GuidanceSettings, Phase
 
     nominal = GuidanceSettings()
     target_source = "Guidance parameters" if "Guidance.h_final" in params else "nominal mission (GuidanceSettings)"
@@ -406,6 +407,13 @@ _ROWS = {
     "wall_s": ("wall time", "s", "{:.2f}"),
     "stop_reason": ("stop reason", "", "{}"),
 }
+
+
+def summary_modules() -> None:
+    """Import what :func:`summary_of` and :func:`table` need (``boostsim run`` does it while it waits)."""
+    import fmus.guidance.computer  # noqa: F401
+    import rich.console  # noqa: F401
+    import rich.table  # noqa: F401
 
 
 def table(summary: Mapping[str, Any], title: str = "BoostAscent") -> Any:

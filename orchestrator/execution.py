@@ -165,6 +165,9 @@ class Slave:
     position: int = 0  # in the master order (for the trace)
     trace: np.ndarray = field(default_factory=lambda: np.zeros(2))
 
+    def __post_init__(self) -> None:
+        self._trace = memoryview(self.trace)  # (item assignment: half the cost of the array's)
+
     # -- FMI 2.0 specifics (overridden per FMI version) ---------------------------------------------
     @staticmethod
     def port_of(var: Any) -> Optional[str]:
@@ -225,7 +228,7 @@ class Slave:
                            float(base + _CODE[f"{pre}Set{t}"]))
                           for t, p in self.inputs.items() if p.n)
         self._step_code = float(base + _CODE[f"{pre}DoStep"])
-        self._trace = memoryview(self.trace)  # (item assignment: half the cost of the array's)
+        self._trace = memoryview(self.trace)
         self._step = self._direct(f"{pre}DoStep")
 
     def _direct(self, function: str) -> Callable[..., int]:
