@@ -263,7 +263,8 @@ def build(out_dir: PathLike = "build", targets: Optional[Iterable[str]] = None, 
         h = hashlib.sha256(target.salt.encode())
         for f in target.inputs():
             f = Path(f)
-            h.update(str(f.resolve().relative_to(ROOT) if f.resolve().is_relative_to(ROOT) else f).encode())
+            real = f.resolve()  # (once: ~40 us a file, a few hundred files per check)
+            h.update(str(real.relative_to(ROOT) if real.is_relative_to(ROOT) else f).encode())
             h.update(_file_hash(f).encode() if f.is_file() else b"<missing>")
         for d in sorted(deps):
             h.update(d.encode() + _file_hash(deps[d]).encode())
