@@ -583,7 +583,13 @@ class _Point:
 
 def optimise_scipy(start: Start, m_start: float, model: OnboardModel, targets: Targets,
                    h1: float, h1p: float, replan: Replan | None = None) -> OptimisationResult:
-    """Bounded quasi-Newton (L-BFGS-B) on the same cost: the 'modern' mode (needs scipy)."""
+    """Bounded quasi-Newton (L-BFGS-B) on the same cost: the 'modern' mode (needs scipy).
+
+    The gradient is L-BFGS-B's own 2-point forward differences (absolute step
+    :data:`LBFGSB_DIFFERENCE_STEP` in the scaled variables, reversed at a bound), computed
+    here so that the cost and its two differences are one batch of solves: the same points
+    and values as scipy's differences, so the same iterates (tests), in a third of the batches.
+    """
     try:
         from scipy import optimize
     except ImportError as exc:  # the FMUs need only numpy; this non-default setting needs scipy too
@@ -596,21 +602,63 @@ def optimise_scipy(start: Start, m_start: float, model: OnboardModel, targets: T
     bounds = [(lo1 / scale[0], hi1 / scale[0]), (0.0, targets.h1p_max)]
     cache: dict[tuple[float, float], Evaluation] = {}
 
-    def cost(x):
-        a, b = float(x[0] * scale[0]), float(x[1] * scale[1])
-        ev = evaluate(build_profile(start, targets, a, b), model, m_start, targets, replan)
-        cache[(a, b)] = ev
-        return -ev.cost
+    def costs(points: list[np.ndarray]) -> list[float]:
+        params = [(float(p[0] * scale[0]), float(p[1] * scale[1])) for p in points]
+        evs = evaluate_many([build_profile(start, targets, a, b) for a, b in params], model, m_start, targets, replan)
+        cache.update(zip(params, evs))
+        return [-ev.cost for ev in evs]
 
     x0 = np.array(_clip(start, targets, h1, h1p)) / scale
     x0 = np.array([min(max(x0[i], bounds[i][0]), bounds[i][1]) for i in range(2)])
-    res = optimize.minimize(cost, x0, method="L-BFGS-B", bounds=bounds,
-                            options={"maxiter": min(targets.max_iterations, 15), "maxfun": 45, "eps": 1e-3,
-                                     "ftol": 1e-9, "gtol": 1e-7})
+    res = lbfgsb_minimise(costs, x0, bounds, optimize, maxiter=min(targets.max_iterations, 15))
     a, b = float(res.x[0] * scale[0]), float(res.x[1] * scale[1])
     prof = build_profile(start, targets, a, b)
     ev = cache.get((a, b)) or evaluate(prof, model, m_start, targets, replan)
     return OptimisationResult(a, b, ev.J, int(res.nit), bool(res.success) and ev.feasible, ev, prof)
+
+
+#: L-BFGS-B's forward-difference step in its scaled variables (h_1 / 10,000 m, h_1' / s)
+LBFGSB_DIFFERENCE_STEP = 1e-3
+#: L-BFGS-B's budget of cost-and-gradient evaluations: 15, i.e. the 45 function evaluations it was
+#: given when scipy made the differences itself (it counts each of them)
+LBFGSB_MAX_EVALUATIONS = 15
+
+
+def lbfgsb_minimise(costs, x0: np.ndarray, bounds: list[tuple[float, float]], optimize, maxiter: int):
+    """scipy's L-BFGS-B on the cost ``costs`` gives for a list of points, its gradient by 2-point
+    forward differences that ``costs`` gets together with the point (one batch): what
+    ``optimize.minimize(..., jac=None)`` with ``eps`` = :data:`LBFGSB_DIFFERENCE_STEP` and
+    3 x :data:`LBFGSB_MAX_EVALUATIONS` function evaluations computes, one call per point."""
+    lower, upper = np.array([b[0] for b in bounds]), np.array([b[1] for b in bounds])
+
+    def cost_and_gradient(x):
+        steps = lbfgsb_forward_steps(x, LBFGSB_DIFFERENCE_STEP, lower, upper)
+        shifted = []
+        for i in range(x.size):  # as scipy makes them: a copy of x with one coordinate moved
+            x1 = np.copy(x)
+            x1[i] = x[i] + steps[i]
+            shifted.append(x1)
+        f0, *f = costs([x] + shifted)
+        return f0, np.array([(fi - f0) / ((x[i] + steps[i]) - x[i]) for i, fi in enumerate(f)])
+
+    return optimize.minimize(cost_and_gradient, x0, jac=True, method="L-BFGS-B", bounds=bounds,
+                             options={"maxiter": maxiter, "maxfun": LBFGSB_MAX_EVALUATIONS, "ftol": 1e-9, "gtol": 1e-7})
+
+
+def lbfgsb_forward_steps(x: np.ndarray, step: float, lower: np.ndarray, upper: np.ndarray) -> np.ndarray:
+    """The steps of scipy's 2-point differences with an absolute ``step`` inside bounds
+    (scipy.optimize._numdiff.approx_derivative with ``abs_step`` and _adjust_scheme_to_bounds):
+    forward, backward where the forward step leaves the bounds, else to the farther bound."""
+    h = np.full(x.shape, step)
+    lower_dist, upper_dist = x - lower, upper - x
+    violated = (x + h < lower) | (x + h > upper)
+    fitting = h <= np.maximum(lower_dist, upper_dist)
+    h[violated & fitting] *= -1
+    forward = (upper_dist >= lower_dist) & ~fitting
+    h[forward] = upper_dist[forward]
+    backward = (upper_dist < lower_dist) & ~fitting
+    h[backward] = -lower_dist[backward]
+    return h
 
 
 def optimise_terminal_slope(start: tuple[float, float], m_start: float, model: OnboardModel, targets: Targets,

@@ -188,3 +188,56 @@ def test_newton_kernel_is_the_balance(with_hpp: bool) -> None:
         ok = b.feasible & (np.abs(b.sin_rel) < 0.999)
         assert ok.sum() > 0.5 * v.size
         np.testing.assert_allclose(dr[ok], ((up - down) / (2 * e))[ok], rtol=1e-5, atol=1e-8)
+
+
+def _bowl(x: np.ndarray) -> float:
+    """A smooth cost with its minimum beyond the first variable's upper bound (that bound active)."""
+    return float((x[0] - 7.0) ** 2 + 3.0 * np.sin(0.3 * x[1]) + 0.01 * (x[1] - 30.0) ** 2)
+
+
+@pytest.mark.parametrize("x0", [(5.0, 0.0), (6.096, 28.0), (1.0, 100.0)])
+def test_batched_lbfgsb_takes_scipys_own_steps(x0) -> None:
+    """L-BFGS-B with the cost and its forward differences from one batch (payload.lbfgsb_minimise)
+    visits exactly the points, and ends at exactly the point, of scipy's L-BFGS-B making the
+    differences itself (jac=None, eps and the 3x evaluation budget), on a deterministic cost;
+    a start on a bound (differences reversed) included."""
+    optimize = pytest.importorskip("scipy.optimize")
+    bounds = [(0.0, 6.096), (0.0, 100.0)]
+    own: list[tuple[float, ...]] = []
+
+    def one(x):
+        own.append(tuple(x))
+        return _bowl(x)
+
+    ref = optimize.minimize(one, np.array(x0), method="L-BFGS-B", bounds=bounds,
+                            options={"maxiter": 15, "maxfun": 3 * payload.LBFGSB_MAX_EVALUATIONS,
+                                     "eps": payload.LBFGSB_DIFFERENCE_STEP, "ftol": 1e-9, "gtol": 1e-7})
+    batched: list[tuple[float, ...]] = []
+    batches = []
+
+    def many(points):
+        batches.append(len(points))
+        batched.extend(tuple(p) for p in points)
+        return [_bowl(p) for p in points]
+
+    res = payload.lbfgsb_minimise(many, np.array(x0), bounds, optimize, maxiter=15)
+    assert batched == own  # bit for bit, in order
+    assert tuple(res.x) == tuple(ref.x) and res.nit == ref.nit and res.fun == ref.fun
+    assert set(batches) == {3} and len(batches) == len(own) // 3
+
+
+def test_lbfgsb_forward_steps_are_scipys() -> None:
+    """The difference steps equal scipy's own rule (its private helper, where this scipy has it)."""
+    numdiff = pytest.importorskip("scipy.optimize._numdiff")
+    adjust = getattr(numdiff, "_adjust_scheme_to_bounds", None)
+    if adjust is None:
+        pytest.skip("this scipy has no _adjust_scheme_to_bounds")
+    lower, upper = np.array([0.0, 0.0]), np.array([6.096, 100.0])
+    for x in ([0.0, 0.0], [6.096, 100.0], [6.0955, 99.9995], [3.0, 50.0]):
+        x = np.array(x)
+        want, _ = adjust(x, np.full(2, 1e-3), 1, "1-sided", lower, upper)
+        np.testing.assert_array_equal(payload.lbfgsb_forward_steps(x, 1e-3, lower, upper), want)
+    narrow_lo, narrow_hi = np.array([5.0, 0.0]), np.array([5.0005, 100.0])  # narrower than a step: to the far bound
+    x = np.array([5.0002, 10.0])
+    want, _ = adjust(x, np.full(2, 1e-3), 1, "1-sided", narrow_lo, narrow_hi)
+    np.testing.assert_array_equal(payload.lbfgsb_forward_steps(x, 1e-3, narrow_lo, narrow_hi), want)
