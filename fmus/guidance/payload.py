@@ -514,11 +514,16 @@ def _difference_profiles(start: Start, targets: Targets, h1: float, h1p: float) 
 
 def best_start(start: Start, m_start: float, model: OnboardModel, targets: Targets,
                candidates: list[tuple[float, float]], replan: Replan | None = None) -> tuple[float, float]:
-    """The candidate (h_1, h_1') with the highest cost: warm starts can be infeasible."""
+    """The candidate (h_1, h_1') with the highest cost: warm starts can be infeasible.
+
+    The first candidate is the likeliest start (the caller orders them): the penalty's differences
+    there, which SIGNUM's first step needs if it is taken, are in the same batch of solves."""
     points = [_clip(start, targets, h1, h1p) for h1, h1p in candidates]
     profiles = [build_profile(start, targets, h1, h1p) for h1, h1p in points]
-    # one batch of solves (the penalty's differences of all of them would cost more than they save)
-    evaluations = evaluate_many(profiles, model, m_start, targets, replan if replan is not None else Replan())
+    # (the differences of every candidate would cost more than they save)
+    differences = _difference_profiles(start, targets, *points[0]) if targets.gimbal_penalty > 0.0 else []
+    evaluations = evaluate_many(profiles + differences, model, m_start, targets,
+                                replan if replan is not None else Replan())[:len(profiles)]
     _, h1, h1p = max((ev.cost, h1, h1p) for ev, (h1, h1p) in zip(evaluations, points))
     return h1, h1p
 
@@ -543,6 +548,7 @@ def optimise_signum(start: Start, m_start: float, model: OnboardModel, targets: 
     scale = 1.0
     for level in range(targets.signum_refinements + 1):
         visited = [(best.h1, best.h1p)]
+        walking = False  # the last step was taken
         converged = False
         while it < targets.max_iterations:
             it += 1
@@ -556,15 +562,20 @@ def optimise_signum(start: Start, m_start: float, model: OnboardModel, targets: 
                 break
             prof = build_profile(start, targets, n1, n2)
             # with the penalty's differences there, which the next iteration needs if this point is
-            # taken: one batch of solves (each profile's values as if evaluated alone)
-            batch = [prof] + (_difference_profiles(start, targets, n1, n2) if targets.gimbal_penalty > 0.0 else [])
+            # taken, in one batch of solves (each profile's values as if evaluated alone); not after a
+            # rejected step or at a level's first step, which the search mostly rejects (a re-plan
+            # near the last optimum: every level's first step): those differences are solved only
+            # if the point is taken (by _penalty_gradient, the next iteration)
+            eager = walking and targets.gimbal_penalty > 0.0
+            batch = [prof] + (_difference_profiles(start, targets, n1, n2) if eager else [])
             ev = evaluate_many(batch, model, m_start, targets, replan)[0]
             history.append((n1, n2, ev.cost))
             visited.append((n1, n2))
             if ev.cost < best.evaluation.cost - targets.tolerance:
                 converged = True
                 break
-            if ev.cost >= best.evaluation.cost or not best.evaluation.feasible:
+            walking = ev.cost >= best.evaluation.cost or not best.evaluation.feasible
+            if walking:
                 best = _Point(n1, n2, ev, prof)
         scale *= 0.5
     return OptimisationResult(best.h1, best.h1p, best.evaluation.J, it, converged and best.evaluation.feasible,

@@ -241,3 +241,54 @@ def test_lbfgsb_forward_steps_are_scipys() -> None:
     x = np.array([5.0002, 10.0])
     want, _ = adjust(x, np.full(2, 1e-3), 1, "1-sided", narrow_lo, narrow_hi)
     np.testing.assert_array_equal(payload.lbfgsb_forward_steps(x, 1e-3, narrow_lo, narrow_hi), want)
+
+
+PATHS = json.loads((Path(__file__).parent / "fixtures" / "signum_paths_0ffa4e1.json").read_text())["paths"]
+
+
+def _search_from_the_old_start(case: str) -> tuple[payload.OptimisationResult, list[int]]:
+    """SIGNUM from the start GuidanceComputer.plan chose at 0ffa4e1 (its three candidates) for a
+    bench case, and the sizes of the batches of solves it took."""
+    settings = bench_guidance.settings_0ffa4e1()
+    targets = settings.targets()
+    nav = PAD if case == "launch" else bench_guidance.FIXED_STATES[case]
+    hp = 0.0 if case == "launch" else bench_guidance.hp_of(nav)
+    start = (nav.v_i, max(nav.h, 0.0), max(hp, 0.0))
+    candidates = [(settings.h1_guess, settings.h1p_guess), (0.5 * (start[1] + settings.h1_max), start[2])]
+    if case != "launch":
+        launch = REFERENCE["paper/launch"]
+        candidates.insert(0, (launch["h1"], launch["h1p"]))
+    batches: list[int] = []
+    evaluate_many = payload._evaluate_many
+
+    def counting(profiles, *args, **kwargs):
+        batches.append(len(profiles))
+        return evaluate_many(profiles, *args, **kwargs)
+
+    payload._evaluate_many = counting
+    try:
+        replan = payload.Replan()
+        h1, h1p = payload.best_start(start, nav.mass, MODEL, targets, candidates, replan)
+        return payload.optimise_signum(start, nav.mass, MODEL, targets, h1, h1p, replan), batches
+    finally:
+        payload._evaluate_many = evaluate_many
+
+
+@pytest.mark.parametrize("case", ["launch", "q exit", "past V_1"])
+def test_signum_visits_the_lattice_points_of_0ffa4e1(case: str) -> None:
+    """From the same start, SIGNUM visits exactly the (h_1, h_1') of commit 8b759b2, in order
+    (fixtures/signum_paths_0ffa4e1.json), although the penalty's differences of a point are now
+    solved only once the point is taken after a rejected step or at a level's first step, and the
+    first candidate's in best_start's batch: the same decisions from the same values."""
+    res, _ = _search_from_the_old_start(case)
+    visited = np.array([(h1, h1p) for h1, h1p, _ in res.history])
+    assert visited.shape == np.shape(PATHS[case])
+    np.testing.assert_allclose(visited, PATHS[case], rtol=0.0, atol=1e-9)
+
+
+def test_penalty_differences_only_for_points_taken() -> None:
+    """The q-exit re-plan (every level's first step rejected) solves 13 profiles, not 17: no
+    differences for the three rejected trial points, the first candidate's in best_start's batch."""
+    res, batches = _search_from_the_old_start("q exit")
+    assert sum(batches) == 13 and len(batches) == 6
+    assert (res.h1, res.h1p) == pytest.approx((REFERENCE["paper/q exit"]["h1"], REFERENCE["paper/q exit"]["h1p"]), abs=1e-6)
