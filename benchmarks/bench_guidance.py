@@ -14,7 +14,8 @@ Re-plan: ``GuidanceComputer.plan`` (multi-start choice + optimiser, Appendix B) 
 the later two re-plan warm-started from a profile planned at launch, as in flight. Each repeat
 re-plans a fresh copy of the same computer. Ordinary step: ``GuidanceComputer.step`` on the
 current profile with no re-plan (initial phase, Eq. 17; terminal phase, Eq. 17 + PD of Eq. 26),
-timed over ``--steps`` calls per repeat. The medians over ``--repeat`` repeats are printed.
+timed over ``--steps`` calls per repeat. The medians over ``--repeat`` repeats are printed, and for each
+re-plan the number of batches of solves (``payload._evaluate_many`` calls) and of profiles they evaluated.
 
 Two vehicles are benchmarked (``--vehicle``):
 
@@ -56,6 +57,7 @@ def _tree() -> Path:
 sys.path.insert(0, str(_tree()))
 
 from fmus.common.units import DEG, FT, LBF, PSF, SLUG  # noqa: E402
+from fmus.guidance import payload  # noqa: E402
 from fmus.guidance.computer import GuidanceComputer, GuidanceSettings, Navigation, Phase  # noqa: E402
 from fmus.guidance.flight_model import OnboardModel  # noqa: E402
 from fmus.vehicle.dynamics import Vehicle, VehicleParams  # noqa: E402
@@ -139,9 +141,31 @@ def bench_replans(model: OnboardModel, settings: GuidanceSettings, pad: Navigati
                 ok &= gc.plan(nav, hp_of(nav) if name != "launch" else 0.0)
                 times.append(time.perf_counter() - t0)
                 cpus.append(time.process_time() - c0)
+            batches = count_solves(lambda: copy.deepcopy(base).plan(nav, hp_of(nav) if name != "launch" else 0.0))
             rows[(mode, name)] = (median_ms(times), min(times) * 1e3, max(times) * 1e3, ok, gc.cmd.J_predicted,
-                                  median_ms(cpus), gc.cmd.h1, gc.cmd.h1p)
+                                  median_ms(cpus), gc.cmd.h1, gc.cmd.h1p, len(batches), sum(batches))
     return rows
+
+
+def count_solves(run) -> list[int]:
+    """The sizes (profiles) of the batches of solves ``run()`` makes (payload._evaluate_many calls;
+    untimed). An empty list for a tree without that function."""
+    batches: list[int] = []
+    solve = getattr(payload, "_evaluate_many", None)
+    if solve is None:
+        run()
+        return batches
+
+    def counting(profiles, *args, **kwargs):
+        batches.append(len(profiles))
+        return solve(profiles, *args, **kwargs)
+
+    payload._evaluate_many = counting
+    try:
+        run()
+    finally:
+        payload._evaluate_many = solve
+    return batches
 
 
 def bench_steps(model: OnboardModel, settings: GuidanceSettings, pad: Navigation, states: dict[str, Navigation],
@@ -198,9 +222,11 @@ def report(title: str, model: OnboardModel, params: VehicleParams, settings: Gui
     steps = bench_steps(model, settings, pad, states, args.repeat, args.steps)
     print(f"\nre-plan (GuidanceComputer.plan), median of {args.repeat}:")
     print(f"  {'mode':6s} {'state':9s} {'median ms':>10s} {'min ms':>8s} {'max ms':>8s} {'CPU ms':>8s}  ok    "
-          f"{'h_1 m':>10s} {'h_1p s':>9s}  J")
-    for (mode, name), (med, lo, hi, ok, j, cpu, h1, h1p) in replans.items():
-        print(f"  {mode:6s} {name:9s} {med:10.1f} {lo:8.1f} {hi:8.1f} {cpu:8.1f}  {str(ok):5s} {h1:10.1f} {h1p:9.4f}  {j:.6f}")
+          f"{'h_1 m':>10s} {'h_1p s':>9s}  {'J':8s} {'batches':>7s} {'profiles':>8s}")
+    for (mode, name), (med, lo, hi, ok, j, cpu, h1, h1p, n_batch, n_prof) in replans.items():
+        print(f"  {mode:6s} {name:9s} {med:10.1f} {lo:8.1f} {hi:8.1f} {cpu:8.1f}  {str(ok):5s} {h1:10.1f} {h1p:9.4f}  "
+              f"{j:.6f} {n_batch:7d} {n_prof:8d}")
+    print("  (batches: evaluate_many batches of solves in one re-plan; profiles: the profiles they evaluated)")
     print(f"  (wall: perf_counter; CPU: process_time, median; load average {' '.join(f'{x:.2f}' for x in os.getloadavg())})")
     print(f"\nordinary step (GuidanceComputer.step, no re-plan), {args.steps} steps x {args.repeat}:")
     print(f"  {'phase':24s} {'median ms':>10s} {'min ms':>8s} {'max ms':>8s}")
