@@ -57,15 +57,16 @@ from fmus.common.units import UNITS  # noqa: E402
 from fmus.guidance_c.make_table import CURVES, TABLE_SIZE, read_ssv  # noqa: E402
 
 __all__ = ["CBuildError", "build_c_fmu", "build_c3_fmu", "variables", "model_description", "model_description3",
-           "MODEL_IDENTIFIER", "MODEL_IDENTIFIER3", "SOURCE", "SOURCE3", "LAW_SOURCES", "DEFAULT_TABLE", "TABLE_SIZE"]
+           "MODEL_IDENTIFIER", "MODEL_IDENTIFIER3", "SOURCE", "SOURCE3", "SHARED_SOURCES", "DEFAULT_TABLE", "TABLE_SIZE"]
 
 MODEL_IDENTIFIER = "GuidanceC"
 SOURCE = HERE / "guidance_c.c"
 #: GuidanceC3.fmu: the same variables and law against the FMI 3.0 headers
 MODEL_IDENTIFIER3 = "GuidanceC3"
 SOURCE3 = HERE / "guidance_c3.c"
-#: the law both FMUs compile (guidance_law.c/.h)
-LAW_SOURCES = (HERE / "guidance_law.c", HERE / "guidance_law.h")
+#: what both FMUs compile besides their adapter: the law (guidance_law.c/.h) and the FMU part the FMI 2.0 and
+#: 3.0 adapters share (gc_fmu.c/.h)
+SHARED_SOURCES = (HERE / "guidance_law.c", HERE / "guidance_law.h", HERE / "gc_fmu.c", HERE / "gc_fmu.h")
 DEFAULT_TABLE = REPO / "ssp" / "guidance_c_table.ssv"
 FT = 0.3048
 DEG = math.pi / 180.0
@@ -415,15 +416,15 @@ def build_c_fmu(out_dir: PathLike, cc: Optional[str] = None, *,
 
 
 def _compile(compiler: str, source: Path, identifier: str, header: str) -> bytes:
-    """``source`` + the shared law with ``gc_model.h`` = ``header`` into a shared library (its bytes)."""
+    """``source`` + :data:`SHARED_SOURCES` with ``gc_model.h`` = ``header`` into a shared library (its bytes)."""
     with tempfile.TemporaryDirectory(prefix="boostsim_guidance_c_") as tmp:
         tmpdir = Path(tmp)
         (tmpdir / "gc_model.h").write_text(header)
-        for f in (source, *LAW_SOURCES):
+        for f in (source, *SHARED_SOURCES):
             shutil.copyfile(f, tmpdir / f.name)
         cmd = [compiler, "-shared", "-fPIC", "-O2", "-s", "-std=c99", "-fvisibility=hidden", "-Wall", "-Wextra",
                "-Wno-unused-parameter", "-I.", f"-I{fmi_headers_dir()}", "-o", f"{identifier}.so",
-               source.name, LAW_SOURCES[0].name, "-lm"]
+               source.name, *(f.name for f in SHARED_SOURCES if f.suffix == ".c"), "-lm"]
         proc = subprocess.run(cmd, cwd=tmpdir, capture_output=True, text=True)
         if proc.returncode != 0:
             raise CBuildError(f"compiling {identifier} failed ({' '.join(cmd)}):\n{proc.stderr}")
