@@ -183,7 +183,16 @@ static int gc_settable(const gc_fmu *m, const char *fn, const char *name, int ca
     return 1;
 }
 
-int gc_get_reals(gc_fmu *m, const char *fn, const unsigned int vr[], size_t nvr, double values[], size_t n_values) {
+/* value j of a get's array (FMI type: double, int, the layout's Boolean) = the variable k of a type */
+static void gc_store(const gc_fmu *m, gc_type type, void *values, size_t j, long k) {
+    if (type == GC_REAL) ((double *)values)[j] = m->s.r[k];
+    else if (type == GC_INTEGER) ((int *)values)[j] = m->s.i[k];
+    else if (m->fmi->booleans == GC_BOOLEAN_BOOL) ((bool *)values)[j] = m->s.b[k] != 0;
+    else ((int *)values)[j] = m->s.b[k];
+}
+
+int gc_get(gc_fmu *m, const char *fn, gc_type type, const unsigned int vr[], size_t nvr, void *values,
+           size_t n_values) {
     size_t j;
     if (m == NULL) return GC_ERROR;
     if (nvr == 0) return GC_OK;
@@ -191,100 +200,65 @@ int gc_get_reals(gc_fmu *m, const char *fn, const unsigned int vr[], size_t nvr,
     gc_refresh_init(m);
     for (j = 0; j < nvr; j++) {
         long k;
-        if (m->fmi->time_vr >= 0 && vr[j] == (unsigned long)m->fmi->time_vr) {
-            values[j] = m->s.time;
+        if (type == GC_REAL && m->fmi->time_vr >= 0 && vr[j] == (unsigned long)m->fmi->time_vr) {
+            ((double *)values)[j] = m->s.time;
             continue;
         }
-        k = gc_index(m, fn, GC_REAL, vr[j]);
+        k = gc_index(m, fn, type, vr[j]);
         if (k < 0) return GC_ERROR;
-        values[j] = m->s.r[k];
+        gc_store(m, type, values, j, k);
     }
     return GC_OK;
 }
 
-int gc_get_integers(gc_fmu *m, const char *fn, const unsigned int vr[], size_t nvr, int values[], size_t n_values) {
-    size_t j;
-    if (m == NULL) return GC_ERROR;
-    if (nvr == 0) return GC_OK;
-    if (!gc_arrays_ok(m, fn, vr, nvr, values, n_values)) return GC_ERROR;
-    gc_refresh_init(m);
-    for (j = 0; j < nvr; j++) {
-        long k = gc_index(m, fn, GC_INTEGER, vr[j]);
-        if (k < 0) return GC_ERROR;
-        values[j] = m->s.i[k];
+/* may value j of a set's array be taken for variable k of a type? (logged if not) */
+static int gc_value_ok(const gc_fmu *m, const char *fn, gc_type type, const void *values, size_t j, long k) {
+    if (type == GC_REAL) {
+        double value = ((const double *)values)[j];
+        if (!gc_settable(m, fn, GC_REAL_NAMES[k], GC_REAL_CAUSALITY[k])) return 0;
+        if (!isfinite(value)) {
+            gc_log(m, GC_ERROR, GC_CAT_ERROR, "%s: %s = %g is not finite (value rejected, %s keeps %.17g)", fn,
+                   GC_REAL_NAMES[k], value, GC_REAL_NAMES[k], m->s.r[k]);
+            return 0;
+        }
+        if (value < GC_REAL_MIN[k] || value > GC_REAL_MAX[k]) {
+            gc_log(m, GC_ERROR, GC_CAT_ERROR, "%s: %s = %.17g is outside [%.17g, %.17g] %s (value rejected)", fn,
+                   GC_REAL_NAMES[k], value, GC_REAL_MIN[k], GC_REAL_MAX[k], GC_REAL_UNITS[k]);
+            return 0;
+        }
+        return 1;
     }
-    return GC_OK;
+    if (type == GC_INTEGER) {
+        int value = ((const int *)values)[j];
+        if (!gc_settable(m, fn, GC_INTEGER_NAMES[k], GC_INTEGER_CAUSALITY[k])) return 0;
+        if (k == GC_I_table_n && (value < 2 || value > GC_N)) {
+            gc_log(m, GC_ERROR, GC_CAT_ERROR, "%s: table_n = %d must be in [2, %d]", fn, value, GC_N);
+            return 0;
+        }
+        return 1;
+    }
+    return gc_settable(m, fn, GC_BOOLEAN_NAMES[k], GC_BOOLEAN_CAUSALITY[k]);
 }
 
-int gc_get_booleans(gc_fmu *m, const char *fn, const unsigned int vr[], size_t nvr, void *values, size_t n_values) {
-    size_t j;
-    if (m == NULL) return GC_ERROR;
-    if (nvr == 0) return GC_OK;
-    if (!gc_arrays_ok(m, fn, vr, nvr, values, n_values)) return GC_ERROR;
-    gc_refresh_init(m);
-    for (j = 0; j < nvr; j++) {
-        long k = gc_index(m, fn, GC_BOOLEAN, vr[j]);
-        if (k < 0) return GC_ERROR;
-        if (m->fmi->booleans == GC_BOOLEAN_BOOL) ((bool *)values)[j] = m->s.b[k] != 0;
-        else ((int *)values)[j] = m->s.b[k];
-    }
-    return GC_OK;
+/* the variable k of a type = value j of a set's array */
+static void gc_take(gc_fmu *m, gc_type type, const void *values, size_t j, long k) {
+    if (type == GC_REAL) m->s.r[k] = ((const double *)values)[j];
+    else if (type == GC_INTEGER) m->s.i[k] = ((const int *)values)[j];
+    else if (m->fmi->booleans == GC_BOOLEAN_BOOL) m->s.b[k] = ((const bool *)values)[j] ? 1 : 0;
+    else m->s.b[k] = ((const int *)values)[j] ? 1 : 0;
 }
 
-/* a set checks every value first: either all are taken or none */
-int gc_set_reals(gc_fmu *m, const char *fn, const unsigned int vr[], size_t nvr, const double values[],
-                 size_t n_values) {
+int gc_set(gc_fmu *m, const char *fn, gc_type type, const unsigned int vr[], size_t nvr, const void *values,
+           size_t n_values) {
     size_t j;
     if (m == NULL) return GC_ERROR;
     if (nvr == 0) return GC_OK;
     if (!gc_arrays_ok(m, fn, vr, nvr, values, n_values)) return GC_ERROR;
-    for (j = 0; j < nvr; j++) {
-        long k = gc_index(m, fn, GC_REAL, vr[j]);
-        if (k < 0) return GC_ERROR;
-        if (!gc_settable(m, fn, GC_REAL_NAMES[k], GC_REAL_CAUSALITY[k])) return GC_ERROR;
-        if (!isfinite(values[j]))
-            return GC_FAIL(m, "%s: %s = %g is not finite (value rejected, %s keeps %.17g)", fn, GC_REAL_NAMES[k],
-                           values[j], GC_REAL_NAMES[k], m->s.r[k]);
-        if (values[j] < GC_REAL_MIN[k] || values[j] > GC_REAL_MAX[k])
-            return GC_FAIL(m, "%s: %s = %.17g is outside [%.17g, %.17g] %s (value rejected)", fn, GC_REAL_NAMES[k],
-                           values[j], GC_REAL_MIN[k], GC_REAL_MAX[k], GC_REAL_UNITS[k]);
+    for (j = 0; j < nvr; j++) { /* check all first: either every value is taken or none */
+        long k = gc_index(m, fn, type, vr[j]);
+        if (k < 0 || !gc_value_ok(m, fn, type, values, j, k)) return GC_ERROR;
     }
-    for (j = 0; j < nvr; j++) m->s.r[vr[j] - m->fmi->first[GC_REAL]] = values[j];
-    return GC_OK;
-}
-
-int gc_set_integers(gc_fmu *m, const char *fn, const unsigned int vr[], size_t nvr, const int values[],
-                    size_t n_values) {
-    size_t j;
-    if (m == NULL) return GC_ERROR;
-    if (nvr == 0) return GC_OK;
-    if (!gc_arrays_ok(m, fn, vr, nvr, values, n_values)) return GC_ERROR;
-    for (j = 0; j < nvr; j++) {
-        long k = gc_index(m, fn, GC_INTEGER, vr[j]);
-        if (k < 0) return GC_ERROR;
-        if (!gc_settable(m, fn, GC_INTEGER_NAMES[k], GC_INTEGER_CAUSALITY[k])) return GC_ERROR;
-        if (k == GC_I_table_n && (values[j] < 2 || values[j] > GC_N))
-            return GC_FAIL(m, "%s: table_n = %d must be in [2, %d]", fn, values[j], GC_N);
-    }
-    for (j = 0; j < nvr; j++) m->s.i[vr[j] - m->fmi->first[GC_INTEGER]] = values[j];
-    return GC_OK;
-}
-
-int gc_set_booleans(gc_fmu *m, const char *fn, const unsigned int vr[], size_t nvr, const void *values,
-                    size_t n_values) {
-    size_t j;
-    if (m == NULL) return GC_ERROR;
-    if (nvr == 0) return GC_OK;
-    if (!gc_arrays_ok(m, fn, vr, nvr, values, n_values)) return GC_ERROR;
-    for (j = 0; j < nvr; j++) {
-        long k = gc_index(m, fn, GC_BOOLEAN, vr[j]);
-        if (k < 0) return GC_ERROR;
-        if (!gc_settable(m, fn, GC_BOOLEAN_NAMES[k], GC_BOOLEAN_CAUSALITY[k])) return GC_ERROR;
-    }
-    for (j = 0; j < nvr; j++) {
-        int value = m->fmi->booleans == GC_BOOLEAN_BOOL ? ((const bool *)values)[j] : ((const int *)values)[j];
-        m->s.b[vr[j] - m->fmi->first[GC_BOOLEAN]] = value ? 1 : 0;
-    }
+    for (j = 0; j < nvr; j++) gc_take(m, type, values, j, (long)(vr[j] - m->fmi->first[type]));
     return GC_OK;
 }
 

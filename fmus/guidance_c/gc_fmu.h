@@ -69,16 +69,13 @@ int gc_reset(gc_fmu *m);
 /* the commands for the inputs at t, then time t + h */
 int gc_do_step(gc_fmu *m, const char *fn, double t, double h);
 
-/* n_values: FMI 3.0's count of values (one per reference: the variables are scalars); FMI 2.0 passes nvr */
-int gc_get_reals(gc_fmu *m, const char *fn, const unsigned int vr[], size_t nvr, double values[], size_t n_values);
-int gc_get_integers(gc_fmu *m, const char *fn, const unsigned int vr[], size_t nvr, int values[], size_t n_values);
-int gc_get_booleans(gc_fmu *m, const char *fn, const unsigned int vr[], size_t nvr, void *values, size_t n_values);
-int gc_set_reals(gc_fmu *m, const char *fn, const unsigned int vr[], size_t nvr, const double values[],
-                 size_t n_values);
-int gc_set_integers(gc_fmu *m, const char *fn, const unsigned int vr[], size_t nvr, const int values[],
-                    size_t n_values);
-int gc_set_booleans(gc_fmu *m, const char *fn, const unsigned int vr[], size_t nvr, const void *values,
-                    size_t n_values);
+/* a get or set of variables of one type: values are doubles (GC_REAL), ints (GC_INTEGER) or the layout's
+ * Booleans; n_values is FMI 3.0's count of values (one per reference: the variables are scalars), FMI 2.0
+ * passes nvr. A set checks every value first: either all are taken or none. */
+int gc_get(gc_fmu *m, const char *fn, gc_type type, const unsigned int vr[], size_t nvr, void *values,
+           size_t n_values);
+int gc_set(gc_fmu *m, const char *fn, gc_type type, const unsigned int vr[], size_t nvr, const void *values,
+           size_t n_values);
 
 /* FMU states are gc_state copies (malloc'ed; serialised behind a header with the GUID) */
 int gc_get_state(gc_fmu *m, const char *fn, void **state);

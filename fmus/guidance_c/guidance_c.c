@@ -26,8 +26,9 @@
 
 #define GC_EXPORT __attribute__((visibility("default")))
 
-/* gc_fmu's statuses are FMI 2.0's */
-typedef char gc_status_check[((int)fmi2OK == GC_OK && (int)fmi2Warning == GC_WARNING && (int)fmi2Error == GC_ERROR) ? 1 : -1];
+/* gc_fmu's statuses are FMI 2.0's (an array of size -1 does not compile) */
+typedef char gc_status_check[(int)fmi2OK == GC_OK && (int)fmi2Warning == GC_WARNING && (int)fmi2Error == GC_ERROR
+                             ? 1 : -1];
 
 typedef struct {
     gc_fmu fmu; /* first: a gc2_instance pointer is a gc_fmu pointer */
@@ -160,24 +161,24 @@ GC_EXPORT fmi2Status fmi2Reset(fmi2Component c) { return (fmi2Status)gc_reset(FM
  * get / set (value references count per type from 0)
  * -------------------------------------------------------------------------------------------- */
 GC_EXPORT fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Real value[]) {
-    return (fmi2Status)gc_get_reals(FMU(c), "fmi2GetReal", vr, nvr, value, nvr);
+    return (fmi2Status)gc_get(FMU(c), "fmi2GetReal", GC_REAL, vr, nvr, value, nvr);
 }
 GC_EXPORT fmi2Status fmi2GetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Integer value[]) {
-    return (fmi2Status)gc_get_integers(FMU(c), "fmi2GetInteger", vr, nvr, value, nvr);
+    return (fmi2Status)gc_get(FMU(c), "fmi2GetInteger", GC_INTEGER, vr, nvr, value, nvr);
 }
 GC_EXPORT fmi2Status fmi2GetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Boolean value[]) {
-    return (fmi2Status)gc_get_booleans(FMU(c), "fmi2GetBoolean", vr, nvr, value, nvr);
+    return (fmi2Status)gc_get(FMU(c), "fmi2GetBoolean", GC_BOOLEAN, vr, nvr, value, nvr);
 }
 GC_EXPORT fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2Real value[]) {
-    return (fmi2Status)gc_set_reals(FMU(c), "fmi2SetReal", vr, nvr, value, nvr);
+    return (fmi2Status)gc_set(FMU(c), "fmi2SetReal", GC_REAL, vr, nvr, value, nvr);
 }
 GC_EXPORT fmi2Status fmi2SetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
                                     const fmi2Integer value[]) {
-    return (fmi2Status)gc_set_integers(FMU(c), "fmi2SetInteger", vr, nvr, value, nvr);
+    return (fmi2Status)gc_set(FMU(c), "fmi2SetInteger", GC_INTEGER, vr, nvr, value, nvr);
 }
 GC_EXPORT fmi2Status fmi2SetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
                                     const fmi2Boolean value[]) {
-    return (fmi2Status)gc_set_booleans(FMU(c), "fmi2SetBoolean", vr, nvr, value, nvr);
+    return (fmi2Status)gc_set(FMU(c), "fmi2SetBoolean", GC_BOOLEAN, vr, nvr, value, nvr);
 }
 
 GC_EXPORT fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2String value[]) {
@@ -295,44 +296,26 @@ GC_EXPORT fmi2Status fmi2GetStringStatus(fmi2Component c, const fmi2StatusKind s
 /* ----------------------------------------------------------------------------------------------
  * model-exchange functions: not provided by this co-simulation-only FMU
  * -------------------------------------------------------------------------------------------- */
-#define GC_NO_ME(c, fn)                                                                           \
-    do {                                                                                          \
-        INSTANCE(c);                                                                              \
-        return FAIL(c, "%s: GuidanceC is a co-simulation FMU (no model exchange)", fn);           \
-    } while (0)
+#define NO_MODEL_EXCHANGE(fn, ...)                                                                                 \
+    GC_EXPORT fmi2Status fn(fmi2Component c, __VA_ARGS__) {                                                        \
+        INSTANCE(c);                                                                                               \
+        return FAIL(c, #fn ": GuidanceC is a co-simulation FMU (no model exchange)");                             \
+    }
 
-GC_EXPORT fmi2Status fmi2EnterEventMode(fmi2Component c) { GC_NO_ME(c, "fmi2EnterEventMode"); }
-GC_EXPORT fmi2Status fmi2NewDiscreteStates(fmi2Component c, fmi2EventInfo *info) {
-    (void)info;
-    GC_NO_ME(c, "fmi2NewDiscreteStates");
+GC_EXPORT fmi2Status fmi2EnterEventMode(fmi2Component c) {
+    INSTANCE(c);
+    return FAIL(c, "fmi2EnterEventMode: GuidanceC is a co-simulation FMU (no model exchange)");
 }
-GC_EXPORT fmi2Status fmi2EnterContinuousTimeMode(fmi2Component c) { GC_NO_ME(c, "fmi2EnterContinuousTimeMode"); }
-GC_EXPORT fmi2Status fmi2CompletedIntegratorStep(fmi2Component c, fmi2Boolean noSetFMUStatePriorToCurrentPoint,
-                                                 fmi2Boolean *enterEventMode, fmi2Boolean *terminateSimulation) {
-    (void)noSetFMUStatePriorToCurrentPoint; (void)enterEventMode; (void)terminateSimulation;
-    GC_NO_ME(c, "fmi2CompletedIntegratorStep");
+GC_EXPORT fmi2Status fmi2EnterContinuousTimeMode(fmi2Component c) {
+    INSTANCE(c);
+    return FAIL(c, "fmi2EnterContinuousTimeMode: GuidanceC is a co-simulation FMU (no model exchange)");
 }
-GC_EXPORT fmi2Status fmi2SetTime(fmi2Component c, fmi2Real time) {
-    (void)time;
-    GC_NO_ME(c, "fmi2SetTime");
-}
-GC_EXPORT fmi2Status fmi2SetContinuousStates(fmi2Component c, const fmi2Real x[], size_t nx) {
-    (void)x; (void)nx;
-    GC_NO_ME(c, "fmi2SetContinuousStates");
-}
-GC_EXPORT fmi2Status fmi2GetDerivatives(fmi2Component c, fmi2Real derivatives[], size_t nx) {
-    (void)derivatives; (void)nx;
-    GC_NO_ME(c, "fmi2GetDerivatives");
-}
-GC_EXPORT fmi2Status fmi2GetEventIndicators(fmi2Component c, fmi2Real eventIndicators[], size_t ni) {
-    (void)eventIndicators; (void)ni;
-    GC_NO_ME(c, "fmi2GetEventIndicators");
-}
-GC_EXPORT fmi2Status fmi2GetContinuousStates(fmi2Component c, fmi2Real x[], size_t nx) {
-    (void)x; (void)nx;
-    GC_NO_ME(c, "fmi2GetContinuousStates");
-}
-GC_EXPORT fmi2Status fmi2GetNominalsOfContinuousStates(fmi2Component c, fmi2Real x_nominal[], size_t nx) {
-    (void)x_nominal; (void)nx;
-    GC_NO_ME(c, "fmi2GetNominalsOfContinuousStates");
-}
+NO_MODEL_EXCHANGE(fmi2NewDiscreteStates, fmi2EventInfo *info)
+NO_MODEL_EXCHANGE(fmi2CompletedIntegratorStep, fmi2Boolean noSetFMUStatePriorToCurrentPoint,
+                  fmi2Boolean *enterEventMode, fmi2Boolean *terminateSimulation)
+NO_MODEL_EXCHANGE(fmi2SetTime, fmi2Real time)
+NO_MODEL_EXCHANGE(fmi2SetContinuousStates, const fmi2Real x[], size_t nx)
+NO_MODEL_EXCHANGE(fmi2GetDerivatives, fmi2Real derivatives[], size_t nx)
+NO_MODEL_EXCHANGE(fmi2GetEventIndicators, fmi2Real eventIndicators[], size_t ni)
+NO_MODEL_EXCHANGE(fmi2GetContinuousStates, fmi2Real x[], size_t nx)
+NO_MODEL_EXCHANGE(fmi2GetNominalsOfContinuousStates, fmi2Real x_nominal[], size_t nx)

@@ -22,8 +22,9 @@
 #include "fmi3Functions.h"
 #include "gc_fmu.h"
 
-/* gc_fmu's statuses are FMI 3.0's */
-typedef char gc_status_check[((int)fmi3OK == GC_OK && (int)fmi3Warning == GC_WARNING && (int)fmi3Error == GC_ERROR) ? 1 : -1];
+/* gc_fmu's statuses are FMI 3.0's (an array of size -1 does not compile) */
+typedef char gc_status_check[(int)fmi3OK == GC_OK && (int)fmi3Warning == GC_WARNING && (int)fmi3Error == GC_ERROR
+                             ? 1 : -1];
 
 typedef struct {
     gc_fmu fmu; /* first: a gc3_instance pointer is a gc_fmu pointer */
@@ -111,34 +112,18 @@ fmi3Status fmi3Terminate(fmi3Instance instance) { return (fmi3Status)gc_terminat
 fmi3Status fmi3Reset(fmi3Instance instance) { return (fmi3Status)gc_reset(FMU(instance)); }
 
 /* ---------------------------------------------------------------------------------------------- */
-fmi3Status fmi3GetFloat64(fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences,
-                          fmi3Float64 values[], size_t nValues) {
-    return (fmi3Status)gc_get_reals(FMU(instance), "fmi3GetFloat64", valueReferences, nValueReferences, values, nValues);
-}
-fmi3Status fmi3GetInt32(fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences,
-                        fmi3Int32 values[], size_t nValues) {
-    return (fmi3Status)gc_get_integers(FMU(instance), "fmi3GetInt32", valueReferences, nValueReferences, values,
-                                       nValues);
-}
-fmi3Status fmi3GetBoolean(fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences,
-                          fmi3Boolean values[], size_t nValues) {
-    return (fmi3Status)gc_get_booleans(FMU(instance), "fmi3GetBoolean", valueReferences, nValueReferences, values,
-                                       nValues);
-}
-fmi3Status fmi3SetFloat64(fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences,
-                          const fmi3Float64 values[], size_t nValues) {
-    return (fmi3Status)gc_set_reals(FMU(instance), "fmi3SetFloat64", valueReferences, nValueReferences, values, nValues);
-}
-fmi3Status fmi3SetInt32(fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences,
-                        const fmi3Int32 values[], size_t nValues) {
-    return (fmi3Status)gc_set_integers(FMU(instance), "fmi3SetInt32", valueReferences, nValueReferences, values,
-                                       nValues);
-}
-fmi3Status fmi3SetBoolean(fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences,
-                          const fmi3Boolean values[], size_t nValues) {
-    return (fmi3Status)gc_set_booleans(FMU(instance), "fmi3SetBoolean", valueReferences, nValueReferences, values,
-                                       nValues);
-}
+/* the types GuidanceC3 has variables of */
+#define VARIABLES(fn, access, type, ctype, constness)                                                              \
+    fmi3Status fn(fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences,     \
+                  constness ctype values[], size_t nValues) {                                                     \
+        return (fmi3Status)access(FMU(instance), #fn, type, valueReferences, nValueReferences, values, nValues);  \
+    }
+VARIABLES(fmi3GetFloat64, gc_get, GC_REAL, fmi3Float64, )
+VARIABLES(fmi3GetInt32, gc_get, GC_INTEGER, fmi3Int32, )
+VARIABLES(fmi3GetBoolean, gc_get, GC_BOOLEAN, fmi3Boolean, )
+VARIABLES(fmi3SetFloat64, gc_set, GC_REAL, fmi3Float64, const)
+VARIABLES(fmi3SetInt32, gc_set, GC_INTEGER, fmi3Int32, const)
+VARIABLES(fmi3SetBoolean, gc_set, GC_BOOLEAN, fmi3Boolean, const)
 
 /* types GuidanceC3 has no variables of */
 #define NO_VARIABLES(fn, ctype, constness)                                                                         \
