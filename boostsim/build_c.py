@@ -1,16 +1,18 @@
-"""Build ``GuidanceC.fmu``: the C guidance computer (``guidance_c.c``) as an FMI 2.0 co-simulation FMU.
+"""Build the C guidance computer as co-simulation FMUs: ``GuidanceC.fmu`` (FMI 2.0) and ``GuidanceC3.fmu``
+(FMI 3.0), the same variables and law behind either interface.
 
 API::
 
-    from boostsim.build_c import build_c_fmu
+    from boostsim.build_c import build_c_fmu, build_c3_fmu
     fmu = build_c_fmu(Path("build"), cc=None)        # -> build/GuidanceC.fmu
+    fmu3 = build_c3_fmu(Path("build"))               # -> build/GuidanceC3.fmu
 
-or ``python -m boostsim.build_c [OUT_DIR] [--cc CC] [--table SSV]``. (The build chain lives in
-``boostsim/``: :mod:`boostsim.build` the Python FMUs, this module the C FMU, :mod:`boostsim.ssp_package`
+or ``python -m boostsim.build_c [OUT_DIR] [--cc CC] [--table SSV] [--fmi3]``. (The build chain lives in
+``boostsim/``: :mod:`boostsim.build` the Python FMUs, this module the C FMUs, :mod:`boostsim.ssp_package`
 the .ssp; the sources under ``fmus/`` import none of it.)
 
-What it does (self-contained: needs a C compiler, fmpy for the FMI 2.0 headers and validation,
-numpy for the table module):
+What it does (self-contained: needs a C compiler, fmpy for the FMI headers and validation, numpy for the
+table module); one build, :func:`_build`, for both FMI versions (:class:`FmiVersion` says what differs):
 
 1. the variables (:func:`variables`) -- the guidance interface of ``fmus/guidance/guidance_fmu.py``
    (inputs h, V_i, gamma_i, V_e, gamma_e, m, q, h_dot, V_i_dot; outputs theta_T, throttle,
@@ -20,11 +22,11 @@ numpy for the table module):
    whose start values are the table of
    ``ssp/guidance_c_table.ssv`` (or ``table=``);
 2. ``modelDescription.xml`` from them (units and display units of :mod:`fmus.common.units`), with a
-   GUID that is a hash of its content, and ``gc_model.h`` (value references, names, start values,
-   GUID) for the C source -- one source of truth for both;
-3. ``cc -shared -fPIC -O2 -s -fvisibility=hidden -I<gen> -I<fmpy>/c-code guidance_c.c -lm`` into
-   ``binaries/linux64/GuidanceC.so`` (the FMI headers are used from fmpy's package at build time
-   and never copied into the repository);
+   GUID / instantiation token that is a hash of its content, and ``gc_model.h`` (value references,
+   names, start values, the GUID) for the C sources -- one source of truth for both;
+3. ``cc -shared -fPIC -O2 -s -fvisibility=hidden -I<gen> -I<fmpy>/c-code <adapter> guidance_law.c gc_fmu.c
+   -lm`` (the adapter ``guidance_c.c`` or ``guidance_c3.c``) into ``binaries/<platform>/<id>.so`` (the FMI
+   headers are used from fmpy's package at build time and never copied into the repository);
 4. a deterministic zip (sorted entries, fixed timestamps and permissions): with equal sources,
    table, compiler and ``timestamp``/``SOURCE_DATE_EPOCH`` (or neither: then no
    generationDateAndTime is written) two builds are byte-identical;
@@ -56,14 +58,10 @@ from boostsim.build import fmi_headers_dir, write_zip  # noqa: E402  (shared bui
 from fmus.common.units import UNITS  # noqa: E402
 from fmus.guidance_c.make_table import CURVES, TABLE_SIZE, read_ssv  # noqa: E402
 
-__all__ = ["CBuildError", "build_c_fmu", "build_c3_fmu", "variables", "model_description", "model_description3",
-           "MODEL_IDENTIFIER", "MODEL_IDENTIFIER3", "SOURCE", "SOURCE3", "SHARED_SOURCES", "DEFAULT_TABLE", "TABLE_SIZE"]
+__all__ = ["CBuildError", "FmiVersion", "FMI2", "FMI3", "build_c_fmu", "build_c3_fmu", "variables",
+           "model_description", "model_description3", "MODEL_IDENTIFIER", "MODEL_IDENTIFIER3", "SOURCE", "SOURCE3",
+           "SHARED_SOURCES", "DEFAULT_TABLE", "TABLE_SIZE"]
 
-MODEL_IDENTIFIER = "GuidanceC"
-SOURCE = HERE / "guidance_c.c"
-#: GuidanceC3.fmu: the same variables and law against the FMI 3.0 headers
-MODEL_IDENTIFIER3 = "GuidanceC3"
-SOURCE3 = HERE / "guidance_c3.c"
 #: what both FMUs compile besides their adapter: the law (guidance_law.c/.h) and the FMU part the FMI 2.0 and
 #: 3.0 adapters share (gc_fmu.c/.h)
 SHARED_SOURCES = (HERE / "guidance_law.c", HERE / "guidance_law.h", HERE / "gc_fmu.c", HERE / "gc_fmu.h")
@@ -72,6 +70,45 @@ FT = 0.3048
 DEG = math.pi / 180.0
 
 PathLike = Union[str, os.PathLike]
+
+
+@dataclass(frozen=True)
+class FmiVersion:
+    """What the FMI 2.0 and the FMI 3.0 build of the C guidance do differently."""
+
+    version: str  # fmiVersion
+    identifier: str  # modelName, modelIdentifier and the binary's name
+    source: Path  # the adapter, compiled with SHARED_SOURCES
+    platform: str  # binaries/<platform>/
+    token_attribute: str  # the modelDescription's attribute holding the GUID
+    title: str  # start of the model's description
+    root_attributes: str  # of <fmiModelDescription>, after variableNamingConvention
+    capabilities: str  # of <CoSimulation>, after needsExecutionTool
+
+    @property
+    def fmi3(self) -> bool:
+        return self.version == "3.0"
+
+
+FMI2 = FmiVersion(
+    "2.0", "GuidanceC", HERE / "guidance_c.c", "linux64", "guid", "Guidance computer in C",
+    ' numberOfEventIndicators="0"',
+    'canHandleVariableCommunicationStepSize="true" canInterpolateInputs="false" maxOutputDerivativeOrder="0"'
+    ' canRunAsynchronuously="false" canBeInstantiatedOnlyOncePerProcess="false"'
+    ' canNotUseMemoryManagementFunctions="false" canGetAndSetFMUstate="true" canSerializeFMUstate="true"'
+    ' providesDirectionalDerivative="false"')
+#: GuidanceC3.fmu: the same variables and law against the FMI 3.0 headers
+FMI3 = FmiVersion(
+    "3.0", "GuidanceC3", HERE / "guidance_c3.c", "x86_64-linux", "instantiationToken",
+    "Guidance computer in C (FMI 3.0)", "",
+    'canBeInstantiatedOnlyOncePerProcess="false" canGetAndSetFMUState="true" canSerializeFMUState="true"'
+    ' providesDirectionalDerivatives="false" providesAdjointDerivatives="false"'
+    ' canHandleVariableCommunicationStepSize="true" maxOutputDerivativeOrder="0" hasEventMode="false"'
+    ' providesIntermediateUpdate="false" canReturnEarlyAfterIntermediateUpdate="false"')
+MODEL_IDENTIFIER, SOURCE = FMI2.identifier, FMI2.source
+MODEL_IDENTIFIER3, SOURCE3 = FMI3.identifier, FMI3.source
+#: FMI 3.0 type of each FMI 2.0 type of :func:`variables`
+FMI3_TYPES = {"Real": "Float64", "Integer": "Int32", "Boolean": "Boolean"}
 
 
 class CBuildError(RuntimeError):
@@ -191,12 +228,24 @@ def variables(table: Union[None, PathLike, Mapping[str, float]] = None) -> list[
 
 
 def _value_references(vars_: list[Var]) -> dict[str, int]:
+    """FMI 2.0 value references: per type, in :func:`variables` order."""
     counters: dict[str, int] = {}
     refs = {}
     for v in vars_:
         refs[v.name] = counters.get(v.type, 0)
         counters[v.type] = refs[v.name] + 1
     return refs
+
+
+def value_references3(vars_: list[Var]) -> dict[str, int]:
+    """FMI 3.0 value references (unique over all types): Float64 k -> k, Int32 k -> n_Real + k, Boolean k ->
+    n_Real + n_Integer + k (guidance_c3.c maps them back); ``time`` (the independent variable) after them."""
+    refs = _value_references(vars_)
+    n = {t: sum(v.type == t for v in vars_) for t in FMI3_TYPES}
+    base = {"Real": 0, "Integer": n["Real"], "Boolean": n["Real"] + n["Integer"]}
+    out = {v.name: base[v.type] + refs[v.name] for v in vars_}
+    out["time"] = sum(n.values())
+    return out
 
 
 def _num(x: float) -> str:
@@ -218,11 +267,10 @@ def _date(timestamp: Optional[_dt.datetime]) -> Optional[str]:
     return timestamp.astimezone(_dt.timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ")
 
 
-def _units_to_model_variables(used_units: list[str]) -> list[str]:
-    """The part of the modelDescription both FMI versions share: the units (FMI: display = factor *
-    value + offset), log categories, default experiment, up to the opening ``<ModelVariables>``."""
-    lines = []
-    for unit in used_units:
+def _unit_definitions(vars_: list[Var]) -> list[str]:
+    """The units the variables use (FMI: display = factor * value + offset)."""
+    lines = ["  <UnitDefinitions>"]
+    for unit in sorted({v.unit for v in vars_ if v.unit}):
         base, displays = UNITS[unit]
         attrs = "".join(f' {k}="{e}"' for k, e in base.items())
         if not displays:
@@ -233,83 +281,101 @@ def _units_to_model_variables(used_units: list[str]) -> list[str]:
         for name, si_per_display in displays.items():
             lines.append(f'      <DisplayUnit name="{name}" factor="{_num(1.0 / si_per_display)}"/>')
         lines.append("    </Unit>")
-    return lines + [
-        "  </UnitDefinitions>",
-        "  <LogCategories>",
-        '    <Category name="logEvents" description="Phase changes: terminal phase, cutoff (when logging is on)"/>',
-        '    <Category name="logStatusWarning" description="Warnings (always reported)"/>',
-        '    <Category name="logStatusError" description="Errors: invalid values, wrong call sequence (always '
-        'reported)"/>',
-        '    <Category name="logAll" description="All messages"/>',
-        "  </LogCategories>",
-        '  <DefaultExperiment startTime="0" stopTime="400" stepSize="0.1"/>',
-        "  <ModelVariables>",
-    ]
+    return lines + ["  </UnitDefinitions>"]
 
 
-def model_description(vars_: list[Var], guid: str = "", date: Optional[str] = None) -> str:
-    """modelDescription.xml text (``guid=""`` and no date: the canonical form hashed into the GUID)."""
-    refs = _value_references(vars_)
-    used_units = sorted({v.unit for v in vars_ if v.unit})
+LOG_CATEGORIES = [
+    "  <LogCategories>",
+    '    <Category name="logEvents" description="Phase changes: terminal phase, cutoff (when logging is on)"/>',
+    '    <Category name="logStatusWarning" description="Warnings (always reported)"/>',
+    '    <Category name="logStatusError" description="Errors: invalid values, wrong call sequence (always '
+    'reported)"/>',
+    '    <Category name="logAll" description="All messages"/>',
+    "  </LogCategories>",
+]
+
+
+def _variable_attributes(v: Var) -> tuple[str, str]:
+    """A variable's causality, variability and initial; its typed attributes (start first, for reading)."""
+    if v.causality == "input":
+        attrs = f'causality="input" variability="{"continuous" if v.type == "Real" else "discrete"}"'
+    elif v.causality == "parameter":
+        attrs = 'causality="parameter" variability="fixed" initial="exact"'
+    else:
+        attrs = f'causality="output" variability="{"continuous" if v.type == "Real" else "discrete"}" ' \
+                'initial="calculated"'
+    typed = []
+    if v.start is not None:
+        typed.append(f'start="{_num(v.start) if v.type != "Boolean" else _num(bool(v.start))}"')
+    if v.unit:
+        typed.append(f'unit="{v.unit}"')
+    if v.display_unit:
+        typed.append(f'displayUnit="{v.display_unit}"')
+    if v.minimum is not None:
+        typed.append(f'min="{_num(v.minimum)}"')
+    if v.maximum is not None:
+        typed.append(f'max="{_num(v.maximum)}"')
+    return attrs, " ".join(typed)
+
+
+def _model_description(fmi: FmiVersion, vars_: list[Var], token: str = "", date: Optional[str] = None) -> str:
+    """modelDescription.xml of ``fmi``'s FMU (``token=""`` and no date: the canonical form hashed into the token)."""
+    refs = value_references3(vars_) if fmi.fmi3 else _value_references(vars_)
     date_attr = f'\n    generationDateAndTime="{date}"' if date else ""
     lines = [
         '<?xml version="1.0" encoding="UTF-8"?>',
-        '<fmiModelDescription fmiVersion="2.0" modelName="GuidanceC" guid="' + guid + '"',
-        '    description="Guidance computer in C: tabulated open-loop pitch/throttle program in V_i and the '
-        'terminal-phase PD law of Eq. (26)"',
+        f'<fmiModelDescription fmiVersion="{fmi.version}" modelName="{fmi.identifier}" '
+        f'{fmi.token_attribute}="{token}"',
+        f'    description="{fmi.title}: tabulated open-loop pitch/throttle program in V_i and the terminal-phase PD '
+        'law of Eq. (26)"',
         '    author="boostsim" version="1.0" generationTool="boostsim (boostsim/build_c.py)"' + date_attr,
-        '    variableNamingConvention="structured" numberOfEventIndicators="0">',
-        f'  <CoSimulation modelIdentifier="{MODEL_IDENTIFIER}" needsExecutionTool="false"'
-        ' canHandleVariableCommunicationStepSize="true" canInterpolateInputs="false" maxOutputDerivativeOrder="0"'
-        ' canRunAsynchronuously="false" canBeInstantiatedOnlyOncePerProcess="false"'
-        ' canNotUseMemoryManagementFunctions="false" canGetAndSetFMUstate="true" canSerializeFMUstate="true"'
-        ' providesDirectionalDerivative="false"/>',
-        "  <UnitDefinitions>",
+        f'    variableNamingConvention="structured"{fmi.root_attributes}>',
+        f'  <CoSimulation modelIdentifier="{fmi.identifier}" needsExecutionTool="false" {fmi.capabilities}/>',
+        *_unit_definitions(vars_),
+        *LOG_CATEGORIES,
+        '  <DefaultExperiment startTime="0" stopTime="400" stepSize="0.1"/>',
+        "  <ModelVariables>",
     ]
-    lines += _units_to_model_variables(used_units)
-    index: dict[str, int] = {}
-    for i, v in enumerate(vars_, start=1):
-        index[v.name] = i
-        if v.causality == "input":
-            attrs = 'causality="input" variability="continuous"'
-        elif v.causality == "parameter":
-            attrs = 'causality="parameter" variability="fixed" initial="exact"'
-        else:
-            var = "continuous" if v.type == "Real" else "discrete"
-            attrs = f'causality="output" variability="{var}" initial="calculated"'
-        lines.append(f'    <!-- index {i} -->')
-        lines.append(f'    <ScalarVariable name="{v.name}" valueReference="{refs[v.name]}" '
-                     f'description={quoteattr(v.description)} {attrs}>')
-        typed = []
-        if v.start is not None:
-            typed.append(f'start="{_num(v.start) if v.type != "Boolean" else _num(bool(v.start))}"')
-        if v.unit:
-            typed.append(f'unit="{v.unit}"')
-        if v.display_unit:
-            typed.append(f'displayUnit="{v.display_unit}"')
-        if v.minimum is not None:
-            typed.append(f'min="{_num(v.minimum)}"')
-        if v.maximum is not None:
-            typed.append(f'max="{_num(v.maximum)}"')
-        # attribute order of the schema does not matter; keep start first for readability
-        lines.append(f"      <{v.type}{' ' if typed else ''}{' '.join(typed)}/>")
-        lines.append("    </ScalarVariable>")
-    lines.append("  </ModelVariables>")
-    lines.append("  <ModelStructure>")
     outputs = [v for v in vars_ if v.causality == "output"]
-    lines.append("    <Outputs>")
-    lines += [f'      <Unknown index="{index[v.name]}"/>' for v in outputs]
-    lines.append("    </Outputs>")
-    lines.append("    <InitialUnknowns>")
-    lines += [f'      <Unknown index="{index[v.name]}"/>' for v in outputs]
-    lines.append("    </InitialUnknowns>")
-    lines.append("  </ModelStructure>")
-    lines.append("</fmiModelDescription>")
+    if fmi.fmi3:
+        lines.append(f'    <Float64 name="time" valueReference="{refs["time"]}" causality="independent" '
+                     'variability="continuous" description="Simulation time" unit="s"/>')
+        for v in vars_:  # one element holds both kinds of attributes
+            attrs, typed = _variable_attributes(v)
+            lines.append(f'    <{FMI3_TYPES[v.type]} name="{v.name}" valueReference="{refs[v.name]}" '
+                         f'description={quoteattr(v.description)} {attrs}{" " if typed else ""}{typed}/>')
+        structure = [f'    <{kind} valueReference="{refs[v.name]}"/>' for kind in ("Output", "InitialUnknown")
+                     for v in outputs]
+    else:
+        for i, v in enumerate(vars_, start=1):
+            attrs, typed = _variable_attributes(v)
+            lines += [f"    <!-- index {i} -->",
+                      f'    <ScalarVariable name="{v.name}" valueReference="{refs[v.name]}" '
+                      f'description={quoteattr(v.description)} {attrs}>',
+                      f"      <{v.type}{' ' if typed else ''}{typed}/>",
+                      "    </ScalarVariable>"]
+        index = {v.name: i for i, v in enumerate(vars_, start=1)}
+        structure = [line for kind in ("Outputs", "InitialUnknowns")
+                     for line in (f"    <{kind}>", *(f'      <Unknown index="{index[v.name]}"/>' for v in outputs),
+                                  f"    </{kind}>")]
+    lines += ["  </ModelVariables>", "  <ModelStructure>", *structure, "  </ModelStructure>",
+              "</fmiModelDescription>"]
     return "\n".join(lines) + "\n"
 
 
-def _guid(vars_: list[Var]) -> str:
-    digest = hashlib.sha256(model_description(vars_).encode()).digest()
+def model_description(vars_: list[Var], guid: str = "", date: Optional[str] = None) -> str:
+    """FMI 2.0 modelDescription.xml of GuidanceC (``guid=""`` and no date: the form hashed into the GUID)."""
+    return _model_description(FMI2, vars_, guid, date)
+
+
+def model_description3(vars_: list[Var], token: str = "", date: Optional[str] = None) -> str:
+    """FMI 3.0 modelDescription.xml of GuidanceC3 (``token=""`` and no date: the form hashed into the token)."""
+    return _model_description(FMI3, vars_, token, date)
+
+
+def _token(fmi: FmiVersion, vars_: list[Var]) -> str:
+    """The GUID / instantiation token: a hash of the canonical modelDescription."""
+    digest = hashlib.sha256(_model_description(fmi, vars_).encode()).digest()
     return "{" + str(uuid.UUID(bytes=digest[:16], version=5)) + "}"
 
 
@@ -378,43 +444,6 @@ def _compiler(cc: Optional[str]) -> str:
     return compiler
 
 
-def build_c_fmu(out_dir: PathLike, cc: Optional[str] = None, *,
-                table: Union[None, PathLike, Mapping[str, float]] = None,
-                timestamp: Optional[_dt.datetime] = None, strict: bool = True) -> Path:
-    """Compile ``guidance_c.c`` and write ``out_dir/GuidanceC.fmu``.
-
-    Args:
-        out_dir: destination folder (created).
-        cc: C compiler (default ``$CC``, else ``cc``/``gcc`` on PATH).
-        table: start values of the table parameters: an .ssv file, or a mapping name -> SI value
-            (default ``ssp/guidance_c_table.ssv``).
-        timestamp: ``generationDateAndTime`` (default ``SOURCE_DATE_EPOCH``; none if unset).
-        strict: raise :class:`CBuildError` if fmpy's validation reports problems.
-
-    Returns:
-        Path of the FMU.
-    """
-    if not (sys.platform.startswith("linux") and platform.machine() in ("x86_64", "AMD64")):
-        raise CBuildError(f"GuidanceC.fmu is built for linux64 only (this is {sys.platform}/{platform.machine()})")
-    out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
-    vars_ = variables(table)
-    guid = _guid(vars_)
-    md = model_description(vars_, guid, _date(timestamp))
-    compiler = _compiler(cc)
-    binary = _compile(compiler, SOURCE, MODEL_IDENTIFIER, c_header(vars_, guid))
-    fmu = out_dir / f"{MODEL_IDENTIFIER}.fmu"
-    write_zip(fmu, {"modelDescription.xml": md.encode("utf-8"),
-                     f"binaries/linux64/{MODEL_IDENTIFIER}.so": binary})
-    if strict:
-        from fmpy.validation import validate_fmu
-
-        problems = validate_fmu(str(fmu))
-        if problems:
-            raise CBuildError(f"{fmu} does not validate:\n" + "\n".join(problems))
-    return fmu
-
-
 def _compile(compiler: str, source: Path, identifier: str, header: str) -> bytes:
     """``source`` + :data:`SHARED_SOURCES` with ``gc_model.h`` = ``header`` into a shared library (its bytes)."""
     with tempfile.TemporaryDirectory(prefix="boostsim_guidance_c_") as tmp:
@@ -433,98 +462,21 @@ def _compile(compiler: str, source: Path, identifier: str, header: str) -> bytes
         return (tmpdir / f"{identifier}.so").read_bytes()
 
 
-# -- FMI 3.0: GuidanceC3.fmu ---------------------------------------------------------------------------
-#: FMI 3.0 type of each FMI 2.0 type of :func:`variables`
-FMI3_TYPES = {"Real": "Float64", "Integer": "Int32", "Boolean": "Boolean"}
-
-
-def value_references3(vars_: list[Var]) -> dict[str, int]:
-    """FMI 3.0 value references (unique over all types): Float64 k -> k, Int32 k -> n_Real + k, Boolean k ->
-    n_Real + n_Integer + k (guidance_c3.c maps them back); ``time`` (the independent variable) after them."""
-    refs = _value_references(vars_)
-    n = {t: sum(v.type == t for v in vars_) for t in FMI3_TYPES}
-    base = {"Real": 0, "Integer": n["Real"], "Boolean": n["Real"] + n["Integer"]}
-    out = {v.name: base[v.type] + refs[v.name] for v in vars_}
-    out["time"] = sum(n.values())
-    return out
-
-
-def model_description3(vars_: list[Var], token: str = "", date: Optional[str] = None) -> str:
-    """FMI 3.0 modelDescription.xml of GuidanceC3 (``token=""`` and no date: the form hashed into the token)."""
-    refs = value_references3(vars_)
-    used_units = sorted({v.unit for v in vars_ if v.unit})
-    date_attr = f'\n    generationDateAndTime="{date}"' if date else ""
-    lines = [
-        '<?xml version="1.0" encoding="UTF-8"?>',
-        '<fmiModelDescription fmiVersion="3.0" modelName="GuidanceC3" instantiationToken="' + token + '"',
-        '    description="Guidance computer in C (FMI 3.0): tabulated open-loop pitch/throttle program in V_i and the '
-        'terminal-phase PD law of Eq. (26)"',
-        '    author="boostsim" version="1.0" generationTool="boostsim (boostsim/build_c.py)"' + date_attr,
-        '    variableNamingConvention="structured">',
-        f'  <CoSimulation modelIdentifier="{MODEL_IDENTIFIER3}" needsExecutionTool="false"'
-        ' canBeInstantiatedOnlyOncePerProcess="false" canGetAndSetFMUState="true" canSerializeFMUState="true"'
-        ' providesDirectionalDerivatives="false" providesAdjointDerivatives="false"'
-        ' canHandleVariableCommunicationStepSize="true" maxOutputDerivativeOrder="0" hasEventMode="false"'
-        ' providesIntermediateUpdate="false" canReturnEarlyAfterIntermediateUpdate="false"/>',
-        "  <UnitDefinitions>",
-    ]
-    lines += _units_to_model_variables(used_units)
-    lines += [
-        f'    <Float64 name="time" valueReference="{refs["time"]}" causality="independent" variability="continuous"'
-        ' description="Simulation time" unit="s"/>',
-    ]
-    for v in vars_:
-        if v.causality == "input":
-            attrs = 'causality="input" variability="continuous"' if v.type == "Real" else \
-                'causality="input" variability="discrete"'
-        elif v.causality == "parameter":
-            attrs = 'causality="parameter" variability="fixed" initial="exact"'
-        else:
-            var = "continuous" if v.type == "Real" else "discrete"
-            attrs = f'causality="output" variability="{var}" initial="calculated"'
-        typed = []
-        if v.start is not None:
-            typed.append(f'start="{_num(v.start) if v.type != "Boolean" else _num(bool(v.start))}"')
-        if v.unit:
-            typed.append(f'unit="{v.unit}"')
-        if v.display_unit:
-            typed.append(f'displayUnit="{v.display_unit}"')
-        if v.minimum is not None:
-            typed.append(f'min="{_num(v.minimum)}"')
-        if v.maximum is not None:
-            typed.append(f'max="{_num(v.maximum)}"')
-        lines.append(f'    <{FMI3_TYPES[v.type]} name="{v.name}" valueReference="{refs[v.name]}" '
-                     f'description={quoteattr(v.description)} {attrs}{" " if typed else ""}{" ".join(typed)}/>')
-    lines.append("  </ModelVariables>")
-    lines.append("  <ModelStructure>")
-    outputs = [v for v in vars_ if v.causality == "output"]
-    lines += [f'    <Output valueReference="{refs[v.name]}"/>' for v in outputs]
-    lines += [f'    <InitialUnknown valueReference="{refs[v.name]}"/>' for v in outputs]
-    lines.append("  </ModelStructure>")
-    lines.append("</fmiModelDescription>")
-    return "\n".join(lines) + "\n"
-
-
-def _token3(vars_: list[Var]) -> str:
-    digest = hashlib.sha256(model_description3(vars_).encode()).digest()
-    return "{" + str(uuid.UUID(bytes=digest[:16], version=5)) + "}"
-
-
-def build_c3_fmu(out_dir: PathLike, cc: Optional[str] = None, *,
-                 table: Union[None, PathLike, Mapping[str, float]] = None,
-                 timestamp: Optional[_dt.datetime] = None, strict: bool = True) -> Path:
-    """Compile ``guidance_c3.c`` (FMI 3.0) and write ``out_dir/GuidanceC3.fmu``; arguments as :func:`build_c_fmu`."""
+def _build(fmi: FmiVersion, out_dir: PathLike, cc: Optional[str],
+           table: Union[None, PathLike, Mapping[str, float]], timestamp: Optional[_dt.datetime], strict: bool) -> Path:
+    """Compile ``fmi``'s adapter with :data:`SHARED_SOURCES` and write ``out_dir/<identifier>.fmu``."""
     if not (sys.platform.startswith("linux") and platform.machine() in ("x86_64", "AMD64")):
-        raise CBuildError(f"GuidanceC3.fmu is built for x86_64-linux only (this is {sys.platform}/{platform.machine()})")
+        raise CBuildError(f"{fmi.identifier}.fmu is built for {fmi.platform} only "
+                          f"(this is {sys.platform}/{platform.machine()})")
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     vars_ = variables(table)
-    token = _token3(vars_)
-    md = model_description3(vars_, token, _date(timestamp))
-    binary = _compile(_compiler(cc), SOURCE3, MODEL_IDENTIFIER3, c_header(vars_, token))
-    fmu = out_dir / f"{MODEL_IDENTIFIER3}.fmu"
+    token = _token(fmi, vars_)
+    md = _model_description(fmi, vars_, token, _date(timestamp))
+    binary = _compile(_compiler(cc), fmi.source, fmi.identifier, c_header(vars_, token))
+    fmu = out_dir / f"{fmi.identifier}.fmu"
     write_zip(fmu, {"modelDescription.xml": md.encode("utf-8"),
-                     f"binaries/x86_64-linux/{MODEL_IDENTIFIER3}.so": binary})  # FMI 3.0 platform tuple
+                     f"binaries/{fmi.platform}/{fmi.identifier}.so": binary})
     if strict:
         from fmpy.validation import validate_fmu
 
@@ -532,6 +484,32 @@ def build_c3_fmu(out_dir: PathLike, cc: Optional[str] = None, *,
         if problems:
             raise CBuildError(f"{fmu} does not validate:\n" + "\n".join(problems))
     return fmu
+
+
+def build_c_fmu(out_dir: PathLike, cc: Optional[str] = None, *,
+                table: Union[None, PathLike, Mapping[str, float]] = None,
+                timestamp: Optional[_dt.datetime] = None, strict: bool = True) -> Path:
+    """Compile ``guidance_c.c`` (FMI 2.0) and write ``out_dir/GuidanceC.fmu``.
+
+    Args:
+        out_dir: destination folder (created).
+        cc: C compiler (default ``$CC``, else ``cc``/``gcc`` on PATH).
+        table: start values of the table parameters: an .ssv file, or a mapping name -> SI value
+            (default ``ssp/guidance_c_table.ssv``).
+        timestamp: ``generationDateAndTime`` (default ``SOURCE_DATE_EPOCH``; none if unset).
+        strict: raise :class:`CBuildError` if fmpy's validation reports problems.
+
+    Returns:
+        Path of the FMU.
+    """
+    return _build(FMI2, out_dir, cc, table, timestamp, strict)
+
+
+def build_c3_fmu(out_dir: PathLike, cc: Optional[str] = None, *,
+                 table: Union[None, PathLike, Mapping[str, float]] = None,
+                 timestamp: Optional[_dt.datetime] = None, strict: bool = True) -> Path:
+    """Compile ``guidance_c3.c`` (FMI 3.0) and write ``out_dir/GuidanceC3.fmu``; arguments as :func:`build_c_fmu`."""
+    return _build(FMI3, out_dir, cc, table, timestamp, strict)
 
 
 def main(argv: Optional[list[str]] = None) -> int:
