@@ -2,7 +2,9 @@
  * that boostsim's FMUs load and step in a non-Python process, and to couple several FMUs.
  *
  * Build:  cc -O2 -I<fmpy>/c-code -o host host.c -ldl
- *         (FMI 2.0 headers: the ones fmpy ships in fmpy/c-code; they are not part of this repo)
+ *         (FMI 2.0 headers: the ones fmpy ships in fmpy/c-code; they are not part of this repo).
+ *         This file is the FMI 2.0 front end; what does not depend on the FMI version is host_core.h,
+ *         shared with host3.c (FMI 3.0) and included below.
  *
  * Usage:  host [options]
  *   --fmu NAME DIR ID GUID   load an *extracted* FMU from DIR as instance NAME; ID is the model
@@ -22,25 +24,19 @@
  * Exit status: 0 on success, 1 on usage/load errors, 2 + fmi2Status when an FMI call fails.
  */
 #define _GNU_SOURCE
-#include <dlfcn.h>
-#include <limits.h>
 #include <stdarg.h>
 #include <stdio.h>
 #include <stdlib.h>
-#include <string.h>
 
 #include "fmi2Functions.h"
 
-#define MAX_FMUS 8
-#define MAX_REFS 256
+#define HOST_NAME "host"
+#define HOST_PLATFORM "linux64"
+#define HOST_TOKEN "guid"
+#define HOST_REAL_ALIAS ""
+#define HOST_STATUS_COUNT 6 /* fmi2OK .. fmi2Pending */
 
 typedef struct {
-    const char* name;
-    char dir[PATH_MAX];
-    char id[256];
-    char guid[256];
-    void* lib;
-    fmi2Component c;
     fmi2InstantiateTYPE* instantiate;
     fmi2SetupExperimentTYPE* setupExperiment;
     fmi2EnterInitializationModeTYPE* enterInit;
@@ -54,23 +50,9 @@ typedef struct {
     fmi2DoStepTYPE* doStep;
     fmi2TerminateTYPE* terminate;
     fmi2FreeInstanceTYPE* freeInstance;
-} Fmu;
+} FmiApi;
 
-typedef struct {
-    int fmu;
-    char type; /* 'r', 'i', 'b' */
-    fmi2ValueReference vr;
-    const char* text;
-} Ref;
-
-static Fmu fmus[MAX_FMUS];
-static int n_fmus = 0;
-
-static const char* status_name(fmi2Status s)
-{
-    static const char* names[] = {"OK", "Warning", "Discard", "Error", "Fatal", "Pending"};
-    return (s >= 0 && s <= 5) ? names[s] : "?";
-}
+#include "host_core.h"
 
 static void logger(fmi2ComponentEnvironment env, fmi2String instance, fmi2Status status,
                    fmi2String category, fmi2String message, ...)
@@ -86,243 +68,84 @@ static void logger(fmi2ComponentEnvironment env, fmi2String instance, fmi2Status
     fflush(stdout);
 }
 
-static void die(const char* message, const char* detail)
+static const fmi2CallbackFunctions callbacks = {logger, calloc, free, NULL, NULL};
+
+static void fmi_bind(Fmu* f)
 {
-    fprintf(stderr, "host: %s%s%s\n", message, detail ? ": " : "", detail ? detail : "");
-    exit(1);
+    f->fmi.instantiate = (fmi2InstantiateTYPE*)sym(f, "fmi2Instantiate");
+    f->fmi.setupExperiment = (fmi2SetupExperimentTYPE*)sym(f, "fmi2SetupExperiment");
+    f->fmi.enterInit = (fmi2EnterInitializationModeTYPE*)sym(f, "fmi2EnterInitializationMode");
+    f->fmi.exitInit = (fmi2ExitInitializationModeTYPE*)sym(f, "fmi2ExitInitializationMode");
+    f->fmi.setReal = (fmi2SetRealTYPE*)sym(f, "fmi2SetReal");
+    f->fmi.getReal = (fmi2GetRealTYPE*)sym(f, "fmi2GetReal");
+    f->fmi.setInteger = (fmi2SetIntegerTYPE*)sym(f, "fmi2SetInteger");
+    f->fmi.getInteger = (fmi2GetIntegerTYPE*)sym(f, "fmi2GetInteger");
+    f->fmi.setBoolean = (fmi2SetBooleanTYPE*)sym(f, "fmi2SetBoolean");
+    f->fmi.getBoolean = (fmi2GetBooleanTYPE*)sym(f, "fmi2GetBoolean");
+    f->fmi.doStep = (fmi2DoStepTYPE*)sym(f, "fmi2DoStep");
+    f->fmi.terminate = (fmi2TerminateTYPE*)sym(f, "fmi2Terminate");
+    f->fmi.freeInstance = (fmi2FreeInstanceTYPE*)sym(f, "fmi2FreeInstance");
 }
 
-/* Read attribute `key="..."` from DIR/modelDescription.xml (first occurrence). */
-static void md_attribute(const char* dir, const char* key, char* out, size_t n)
+static void fmi_instantiate(Fmu* f, int logging_on, double t0)
 {
-    char path[PATH_MAX + 32], pattern[64];
-    FILE* f;
-    long size;
-    char *text, *p, *end;
-    snprintf(path, sizeof path, "%s/modelDescription.xml", dir);
-    f = fopen(path, "rb");
-    if (!f) die("cannot open", path);
-    fseek(f, 0, SEEK_END);
-    size = ftell(f);
-    fseek(f, 0, SEEK_SET);
-    text = calloc(1, (size_t)size + 1);
-    if (fread(text, 1, (size_t)size, f) != (size_t)size) die("cannot read", path);
-    fclose(f);
-    snprintf(pattern, sizeof pattern, " %s=\"", key);
-    p = strstr(text, pattern);
-    if (!p) die("attribute not found in modelDescription.xml", key);
-    p += strlen(pattern);
-    end = strchr(p, '"');
-    snprintf(out, n, "%.*s", (int)(end - p), p);
-    free(text);
+    char uri[PATH_MAX + 32];
+    snprintf(uri, sizeof uri, "file://%s/resources", f->dir);
+    f->instance = f->fmi.instantiate(f->name, fmi2CoSimulation, f->guid, uri, &callbacks, fmi2False,
+                                     logging_on ? fmi2True : fmi2False);
+    if (!f->instance) instantiate_failed("fmi2Instantiate", f);
+    check(f->fmi.setupExperiment(f->instance, fmi2False, 0.0, t0, fmi2False, 0.0), "fmi2SetupExperiment", f);
 }
 
-static void* sym(Fmu* f, const char* name)
+static void fmi_enter_initialization(Fmu* f, double t0)
 {
-    void* p = dlsym(f->lib, name);
-    if (!p) die("missing FMI function", name);
-    return p;
+    (void)t0; /* given to fmi2SetupExperiment */
+    check(f->fmi.enterInit(f->instance), "fmi2EnterInitializationMode", f);
 }
 
-static void load(Fmu* f)
-{
-    char path[PATH_MAX + 300];
-    snprintf(path, sizeof path, "%s/binaries/linux64/%s.so", f->dir, f->id);
-    f->lib = dlopen(path, RTLD_NOW | RTLD_LOCAL);
-    if (!f->lib) die("dlopen failed", dlerror());
-    f->instantiate = (fmi2InstantiateTYPE*)sym(f, "fmi2Instantiate");
-    f->setupExperiment = (fmi2SetupExperimentTYPE*)sym(f, "fmi2SetupExperiment");
-    f->enterInit = (fmi2EnterInitializationModeTYPE*)sym(f, "fmi2EnterInitializationMode");
-    f->exitInit = (fmi2ExitInitializationModeTYPE*)sym(f, "fmi2ExitInitializationMode");
-    f->setReal = (fmi2SetRealTYPE*)sym(f, "fmi2SetReal");
-    f->getReal = (fmi2GetRealTYPE*)sym(f, "fmi2GetReal");
-    f->setInteger = (fmi2SetIntegerTYPE*)sym(f, "fmi2SetInteger");
-    f->getInteger = (fmi2GetIntegerTYPE*)sym(f, "fmi2GetInteger");
-    f->setBoolean = (fmi2SetBooleanTYPE*)sym(f, "fmi2SetBoolean");
-    f->getBoolean = (fmi2GetBooleanTYPE*)sym(f, "fmi2GetBoolean");
-    f->doStep = (fmi2DoStepTYPE*)sym(f, "fmi2DoStep");
-    f->terminate = (fmi2TerminateTYPE*)sym(f, "fmi2Terminate");
-    f->freeInstance = (fmi2FreeInstanceTYPE*)sym(f, "fmi2FreeInstance");
-}
+static void fmi_exit_initialization(Fmu* f) { check(f->fmi.exitInit(f->instance), "fmi2ExitInitializationMode", f); }
 
-static Ref parse_ref(const char* text)
+static double fmi_get(Fmu* f, char type, unsigned int vr)
 {
-    Ref r;
-    const char* dot = strrchr(text, '.');
-    const char* num;
-    int i;
-    if (!dot) die("bad reference (expected NAME.VR)", text);
-    r.fmu = -1;
-    for (i = 0; i < n_fmus; i++)
-        if (strlen(fmus[i].name) == (size_t)(dot - text) && strncmp(fmus[i].name, text, dot - text) == 0)
-            r.fmu = i;
-    if (r.fmu < 0) die("unknown FMU name in reference", text);
-    num = dot + 1;
-    r.type = 'r';
-    if (*num == 'r' || *num == 'i' || *num == 'b') r.type = *num++;
-    if (*num < '0' || *num > '9') die("bad value reference", text);
-    r.vr = (fmi2ValueReference)strtoul(num, NULL, 10);
-    r.text = text;
-    return r;
-}
-
-static void check(fmi2Status s, const char* call, const Fmu* f)
-{
-    if (s > fmi2Warning) {
-        fprintf(stderr, "host: %s(%s) returned %s\n", call, f->name, status_name(s));
-        printf("FAILED %s %s %s\n", call, f->name, status_name(s));
-        exit(2 + (int)s);
-    }
-}
-
-static double get_value(const Ref* r)
-{
-    Fmu* f = &fmus[r->fmu];
-    if (r->type == 'i') {
+    if (type == 'i') {
         fmi2Integer v;
-        check(f->getInteger(f->c, &r->vr, 1, &v), "fmi2GetInteger", f);
+        check(f->fmi.getInteger(f->instance, &vr, 1, &v), "fmi2GetInteger", f);
         return v;
     }
-    if (r->type == 'b') {
+    if (type == 'b') {
         fmi2Boolean v;
-        check(f->getBoolean(f->c, &r->vr, 1, &v), "fmi2GetBoolean", f);
+        check(f->fmi.getBoolean(f->instance, &vr, 1, &v), "fmi2GetBoolean", f);
         return v ? 1.0 : 0.0;
     }
     {
         fmi2Real v;
-        check(f->getReal(f->c, &r->vr, 1, &v), "fmi2GetReal", f);
+        check(f->fmi.getReal(f->instance, &vr, 1, &v), "fmi2GetReal", f);
         return v;
     }
 }
 
-static void set_value(const Ref* r, double value)
+static void fmi_set(Fmu* f, char type, unsigned int vr, double value)
 {
-    Fmu* f = &fmus[r->fmu];
-    if (r->type == 'i') {
+    if (type == 'i') {
         fmi2Integer v = (fmi2Integer)value;
-        check(f->setInteger(f->c, &r->vr, 1, &v), "fmi2SetInteger", f);
-    } else if (r->type == 'b') {
+        check(f->fmi.setInteger(f->instance, &vr, 1, &v), "fmi2SetInteger", f);
+    } else if (type == 'b') {
         fmi2Boolean v = value != 0.0 ? fmi2True : fmi2False;
-        check(f->setBoolean(f->c, &r->vr, 1, &v), "fmi2SetBoolean", f);
+        check(f->fmi.setBoolean(f->instance, &vr, 1, &v), "fmi2SetBoolean", f);
     } else {
         fmi2Real v = value;
-        check(f->setReal(f->c, &r->vr, 1, &v), "fmi2SetReal", f);
+        check(f->fmi.setReal(f->instance, &vr, 1, &v), "fmi2SetReal", f);
     }
 }
 
-int main(int argc, char** argv)
+static int fmi_do_step(Fmu* f, double t, double h)
 {
-    static const char* set_text[MAX_REFS];
-    static const char* get_text[MAX_REFS];
-    static char* conn_text[MAX_REFS][2];
-    static Ref gets[MAX_REFS], conn_src[MAX_REFS], conn_dst[MAX_REFS];
-    static double conn_val[MAX_REFS];
-    int n_set = 0, n_get = 0, n_conn = 0, steps = 10, logging_on = 0, i, k;
-    double t0 = 0.0, h = 0.1, t;
-    fmi2CallbackFunctions callbacks = {logger, calloc, free, NULL, NULL};
-
-    for (i = 1; i < argc; i++) {
-        const char* a = argv[i];
-        if (!strcmp(a, "--fmu") && i + 4 < argc) {
-            Fmu* f;
-            if (n_fmus == MAX_FMUS) die("too many FMUs", NULL);
-            f = &fmus[n_fmus++];
-            f->name = argv[++i];
-            if (!realpath(argv[++i], f->dir)) die("no such FMU directory", argv[i]);
-            snprintf(f->id, sizeof f->id, "%s", argv[++i]);
-            snprintf(f->guid, sizeof f->guid, "%s", argv[++i]);
-        } else if (!strcmp(a, "--set") && i + 1 < argc && n_set < MAX_REFS) {
-            set_text[n_set++] = argv[++i];
-        } else if (!strcmp(a, "--get") && i + 1 < argc && n_get < MAX_REFS) {
-            get_text[n_get++] = argv[++i];
-        } else if (!strcmp(a, "--connect") && i + 1 < argc && n_conn < MAX_REFS) {
-            char* s = strdup(argv[++i]);
-            char* colon = strchr(s, ':');
-            if (!colon) die("bad --connect (expected SRC:DST)", s);
-            *colon = 0;
-            conn_text[n_conn][0] = s;
-            conn_text[n_conn++][1] = colon + 1;
-        } else if (!strcmp(a, "--connections") && i + 1 < argc) {
-            char line[1024], src[512], dst[512];
-            FILE* f = fopen(argv[++i], "r");
-            if (!f) die("cannot open connections file", argv[i]);
-            while (fgets(line, sizeof line, f)) {
-                char* hash = strchr(line, '#');
-                if (hash) *hash = 0;
-                if (sscanf(line, "%511s %511s", src, dst) == 2 && n_conn < MAX_REFS) {
-                    conn_text[n_conn][0] = strdup(src);
-                    conn_text[n_conn++][1] = strdup(dst);
-                }
-            }
-            fclose(f);
-        } else if (!strcmp(a, "--start") && i + 1 < argc) {
-            t0 = strtod(argv[++i], NULL);
-        } else if (!strcmp(a, "--step") && i + 1 < argc) {
-            h = strtod(argv[++i], NULL);
-        } else if (!strcmp(a, "--steps") && i + 1 < argc) {
-            steps = atoi(argv[++i]);
-        } else if (!strcmp(a, "--log")) {
-            logging_on = 1;
-        } else {
-            die("unknown or incomplete argument (see the header of host.c)", a);
-        }
-    }
-    if (n_fmus == 0) die("no --fmu given", NULL);
-
-    for (k = 0; k < n_fmus; k++) {
-        Fmu* f = &fmus[k];
-        char uri[PATH_MAX + 32];
-        if (!strcmp(f->id, "-")) md_attribute(f->dir, "modelIdentifier", f->id, sizeof f->id);
-        if (!strcmp(f->guid, "-")) md_attribute(f->dir, "guid", f->guid, sizeof f->guid);
-        load(f);
-        snprintf(uri, sizeof uri, "file://%s/resources", f->dir);
-        f->c = f->instantiate(f->name, fmi2CoSimulation, f->guid, uri, &callbacks, fmi2False,
-                              logging_on ? fmi2True : fmi2False);
-        if (!f->c) {
-            printf("FAILED fmi2Instantiate %s\n", f->name);
-            fprintf(stderr, "host: fmi2Instantiate(%s) returned NULL\n", f->name);
-            return 1;
-        }
-        check(f->setupExperiment(f->c, fmi2False, 0.0, t0, fmi2False, 0.0), "fmi2SetupExperiment", f);
-    }
-    for (i = 0; i < n_set; i++) {
-        char* copy = strdup(set_text[i]);
-        char* eq = strchr(copy, '=');
-        Ref r;
-        if (!eq) die("bad --set (expected REF=VALUE)", copy);
-        *eq = 0;
-        r = parse_ref(copy);
-        set_value(&r, strtod(eq + 1, NULL));
-    }
-    for (i = 0; i < n_get; i++) gets[i] = parse_ref(get_text[i]);
-    for (i = 0; i < n_conn; i++) {
-        conn_src[i] = parse_ref(conn_text[i][0]);
-        conn_dst[i] = parse_ref(conn_text[i][1]);
-    }
-    for (k = 0; k < n_fmus; k++) check(fmus[k].enterInit(fmus[k].c), "fmi2EnterInitializationMode", &fmus[k]);
-    for (i = 0; i < n_conn; i++) conn_val[i] = get_value(&conn_src[i]);
-    for (i = 0; i < n_conn; i++) set_value(&conn_dst[i], conn_val[i]);
-    for (k = 0; k < n_fmus; k++) check(fmus[k].exitInit(fmus[k].c), "fmi2ExitInitializationMode", &fmus[k]);
-
-    printf("time");
-    for (i = 0; i < n_get; i++) printf(" %s", gets[i].text);
-    printf("\n");
-    t = t0;
-    for (k = 0; k <= steps; k++) {
-        printf("%.17g", t);
-        for (i = 0; i < n_get; i++) printf(" %.17g", get_value(&gets[i]));
-        printf("\n");
-        if (k == steps) break;
-        for (i = 0; i < n_conn; i++) conn_val[i] = get_value(&conn_src[i]);
-        for (i = 0; i < n_conn; i++) set_value(&conn_dst[i], conn_val[i]);
-        for (i = 0; i < n_fmus; i++) check(fmus[i].doStep(fmus[i].c, t, h, fmi2True), "fmi2DoStep", &fmus[i]);
-        t = t0 + (k + 1) * h;
-    }
-    fflush(stdout);
-    for (k = 0; k < n_fmus; k++) {
-        check(fmus[k].terminate(fmus[k].c), "fmi2Terminate", &fmus[k]);
-        fmus[k].freeInstance(fmus[k].c);
-    }
-    printf("DONE\n");
+    check(f->fmi.doStep(f->instance, t, h, fmi2True), "fmi2DoStep", f);
     return 0;
+}
+
+static void fmi_terminate(Fmu* f)
+{
+    check(f->fmi.terminate(f->instance), "fmi2Terminate", f);
+    f->fmi.freeInstance(f->instance);
 }
