@@ -53,8 +53,9 @@ static void gc2_emit(const gc_fmu *fmu, int status, const char *category, const 
 }
 
 static const char *const TYPE_NAMES[3] = {"Real", "Integer", "Boolean"};
-static const gc_fmi FMI2 = {"fmi2", "GuidanceC", "GUID", "FMUstate", 0x47434653u /* "GCFS" */,
-                            {0, 0, 0}, -1, TYPE_NAMES, GC_BOOLEAN_INT, gc2_emit};
+static const gc_fmi FMI2 = {.prefix = "fmi2", .model = "GuidanceC", .token = "GUID", .state = "FMUstate",
+                            .serial_magic = 0x47434653u /* "GCFS" */, .first = {0, 0, 0}, .time_vr = -1,
+                            .type_names = TYPE_NAMES, .booleans = GC_BOOLEAN_INT, .emit = gc2_emit};
 
 #define FMU(c) ((gc_fmu *)(c))
 #define FAIL(c, ...) ((fmi2Status)GC_FAIL(FMU(c), __VA_ARGS__))

@@ -37,8 +37,10 @@ static void gc3_emit(const gc_fmu *fmu, int status, const char *category, const 
     if (m->logger != NULL) m->logger(m->env, (fmi3Status)status, category, message);
 }
 
-static const gc_fmi FMI3 = {"fmi3", "GuidanceC3", "token", "FMUState", 0x47433346u /* "GC3F" */,
-                            {0, GC_NR, GC_NR + GC_NI}, GC_NR + GC_NI + GC_NB, NULL, GC_BOOLEAN_BOOL, gc3_emit};
+static const gc_fmi FMI3 = {.prefix = "fmi3", .model = "GuidanceC3", .token = "token", .state = "FMUState",
+                            .serial_magic = 0x47433346u /* "GC3F" */, .first = {0, GC_NR, GC_NR + GC_NI},
+                            .time_vr = GC_NR + GC_NI + GC_NB, .type_names = NULL, .booleans = GC_BOOLEAN_BOOL,
+                            .emit = gc3_emit};
 
 #define FMU(instance) ((gc_fmu *)(instance))
 #define FAIL(instance, ...) ((fmi3Status)GC_FAIL(FMU(instance), __VA_ARGS__))
