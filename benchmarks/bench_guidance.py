@@ -3,6 +3,7 @@
 Usage::
 
     python benchmarks/bench_guidance.py [--repeat 7] [--steps 500] [--fly] [--vehicle both] [--tree DIR]
+    python benchmarks/bench_guidance.py --batch-cost [--repeat 7]
 
 Re-plan: ``GuidanceComputer.plan`` (multi-start choice + optimiser, Appendix B) in both modes,
 ``paper`` (SIGNUM steps, Eq. B3) and ``scipy`` (L-BFGS-B), from representative states:
@@ -203,6 +204,24 @@ def bench_steps(model: OnboardModel, settings: GuidanceSettings, pad: Navigation
     return rows
 
 
+def bench_batch_cost(model: OnboardModel, settings: GuidanceSettings, repeat: int) -> None:
+    """Median wall time of one batch of solves (payload.evaluate_many) of k new launch profiles,
+    after one warm-up profile in the same Replan (as inside a re-plan), k = 1 ... 12."""
+    targets = settings.targets()
+    start = (model.v_surface, 0.0, 0.0)
+    print(f"\nbatch of solves (payload.evaluate_many of k new profiles, launch start), median of {repeat}:")
+    for k in (1, 2, 3, 6, 9, 12):
+        times = []
+        for rep in range(repeat):
+            replan = payload.Replan()
+            payload.evaluate_many([payload.build_profile(start, targets, 50_000.0, 20.0)], model, model.m0, targets, replan)
+            profiles = [payload.build_profile(start, targets, 50_000.0 + 30.0 * i + rep, 20.0 + 0.01 * i) for i in range(k)]
+            t0 = time.perf_counter()
+            payload.evaluate_many(profiles, model, model.m0, targets, replan)
+            times.append(time.perf_counter() - t0)
+        print(f"  {k:2d} profiles {median_ms(times):7.2f} ms ({median_ms(times) / k:.2f} ms a profile)")
+
+
 def report(title: str, model: OnboardModel, params: VehicleParams, settings: GuidanceSettings,
            states: dict[str, Navigation] | None, args: argparse.Namespace) -> None:
     """Benchmark one vehicle: re-plans from ``states`` (None: from a fresh flight) and ordinary steps."""
@@ -244,9 +263,14 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--m0", type=float, help="defaults section: this initial mass (slug) instead of the default")
     ap.add_argument("--wing-area", type=float, help="defaults section: this wing area (ft^2) instead of the default")
     ap.add_argument("--tree", type=Path, help="time the fmus package of this checkout instead of this one's")
+    ap.add_argument("--batch-cost", action="store_true",
+                    help="only the cost of one batch of solves of 1-12 profiles (0ffa4e1 vehicle, launch profiles)")
     args = ap.parse_args(argv)
     print(f"guidance of {Path(sys.modules[GuidanceComputer.__module__].__file__).resolve().parents[2]}")
     pinned = settings_0ffa4e1()
+    if args.batch_cost:
+        bench_batch_cost(onboard_model(VEHICLE_0FFA4E1, pinned), pinned, args.repeat)
+        return 0
     if args.vehicle in ("0ffa4e1", "both"):
         report("vehicle 0ffa4e1 (VEHICLE_0FFA4E1, settings_0ffa4e1)", onboard_model(VEHICLE_0FFA4E1, pinned),
                VEHICLE_0FFA4E1, pinned, None if args.fly else FIXED_STATES, args)
