@@ -1,0 +1,108 @@
+"""How SIGNUM's re-plan optimum depends on its start and on the grid (docs/replan-search.md).
+
+Usage::
+
+    python benchmarks/study_replan_search.py starts   # 25 starts within a step of each paper-mode optimum
+    python benchmarks/study_replan_search.py grid     # the visited lattice points on coarser grids
+    python benchmarks/study_replan_search.py penalty  # profiles whose feasibility penalty is 0
+
+The cases are benchmarks/bench_guidance.py's paper-mode re-plans (launch, q exit, past V_1) of both
+vehicles (the pinned 0ffa4e1 one from its fixed states, the defaults from a fresh flight).
+"""
+from __future__ import annotations
+
+import copy
+import dataclasses
+import sys
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+import bench_guidance as bg  # noqa: E402
+
+from fmus.guidance import payload  # noqa: E402
+from fmus.guidance.computer import GuidanceComputer, GuidanceSettings  # noqa: E402
+from fmus.vehicle.dynamics import Vehicle, VehicleParams  # noqa: E402
+
+
+def cases():
+    """(vehicle, case, model, settings, start, mass, candidates of plan) of every paper-mode bench re-plan."""
+    for vname, params, settings, states in (("0ffa4e1", bg.VEHICLE_0FFA4E1, bg.settings_0ffa4e1(), bg.FIXED_STATES),
+                                            ("defaults", VehicleParams(), GuidanceSettings(), None)):
+        model = bg.onboard_model(params, settings)
+        states = states if states is not None else bg.fly_states(model, params, settings)
+        pad = bg.navigation(Vehicle(params).observe())
+        warm = GuidanceComputer(model, settings)
+        warm.plan(pad, 0.0)
+        for case in ("launch", "q exit", "past V_1"):
+            nav = pad if case == "launch" else states[case]
+            hp = 0.0 if case == "launch" else bg.hp_of(nav)
+            start = (nav.v_i, max(nav.h, 0.0), max(hp, 0.0))
+            candidates = [(settings.h1_guess, settings.h1p_guess), (0.5 * (start[1] + settings.h1_max), start[2])]
+            if case != "launch":
+                candidates.insert(0, (warm.cmd.h1, warm.cmd.h1p))
+            yield vname, case, model, settings, start, nav.mass, candidates
+
+
+def search(model, settings, start, mass, candidates, targets=None):
+    targets = targets or settings.targets()
+    replan = payload.Replan()
+    h1, h1p = payload.best_start(start, mass, model, targets, candidates, replan)
+    return payload.optimise_signum(start, mass, model, targets, h1, h1p, replan)
+
+
+def study_starts() -> None:
+    for vname, case, model, settings, start, mass, candidates in cases():
+        targets = settings.targets()
+        ref = search(model, settings, start, mass, candidates)
+        print(f"{vname} {case}: optimum h_1 = {ref.h1:.1f} m, h_1' = {ref.h1p:.3f} s, J = {ref.J:.6f}, "
+              f"cost = {ref.evaluation.cost:.6f}")
+        ends = {}
+        replan = payload.Replan()
+        for d1 in (-1.0, -0.5, 0.0, 0.5, 1.0):
+            for d2 in (-1.0, -0.5, 0.0, 0.5, 1.0):
+                r = payload.optimise_signum(start, mass, model, targets, ref.h1 + d1 * targets.step_h1,
+                                            ref.h1p + d2 * targets.step_h1p, replan)
+                ends.setdefault((round(r.h1, 3), round(r.h1p, 4)), []).append(r)
+        for (h1, h1p), runs in sorted(ends.items()):
+            r = runs[0]
+            print(f"   {len(runs):2d} starts end at h_1 = {h1:9.1f} m, h_1' = {h1p:7.3f} s: dJ = {r.J - ref.J:+.2e}, "
+                  f"dcost = {r.evaluation.cost - ref.evaluation.cost:+.2e}")
+
+
+def study_grid() -> None:
+    for vname, case, model, settings, start, mass, candidates in cases():
+        ref = search(model, settings, start, mass, candidates)
+        path = [(a, b) for a, b, _ in ref.history]
+        for points in (31, 41, 61):
+            r = search(model, settings, start, mass, candidates, dataclasses.replace(settings.targets(), grid_points=points))
+            coarse = [(a, b) for a, b, _ in r.history]
+            print(f"{vname} {case}, {points} grid points: the same path as at {settings.grid_points}: {coarse == path}; "
+                  f"optimum ({r.h1:.1f}, {r.h1p:.2f}) against ({ref.h1:.1f}, {ref.h1p:.2f})")
+
+
+def study_penalty() -> None:
+    solve = payload._evaluate_many
+    for vname, case, model, settings, start, mass, candidates in cases():
+        penalties = []
+
+        def recording(profiles, *args, **kwargs):
+            out = solve(profiles, *args, **kwargs)
+            penalties.extend(ev.penalty for ev in out)
+            return out
+
+        payload._evaluate_many = recording
+        try:
+            search(model, settings, start, mass, copy.copy(candidates))
+        finally:
+            payload._evaluate_many = solve
+        print(f"{vname} {case}: {len(penalties)} profiles evaluated, {sum(p == 0.0 for p in penalties)} with penalty 0, "
+              f"smallest penalty {min(penalties):.2e}")
+
+
+if __name__ == "__main__":
+    studies = {"starts": study_starts, "grid": study_grid, "penalty": study_penalty}
+    if len(sys.argv) != 2 or sys.argv[1] not in studies:
+        raise SystemExit(f"usage: {sys.argv[0]} {{{','.join(studies)}}}")
+    studies[sys.argv[1]]()
