@@ -5,6 +5,7 @@ Usage::
     python benchmarks/study_replan_search.py starts   # 25 starts within a step of each paper-mode optimum
     python benchmarks/study_replan_search.py grid     # the visited lattice points on coarser grids
     python benchmarks/study_replan_search.py penalty  # profiles whose feasibility penalty is 0
+    python benchmarks/study_replan_search.py mission  # every plan of a nominal flight: its solves
 
 The cases are benchmarks/bench_guidance.py's paper-mode re-plans (launch, q exit, past V_1) of both
 vehicles (the pinned 0ffa4e1 one from its fixed states, the defaults from a fresh flight).
@@ -101,8 +102,39 @@ def study_penalty() -> None:
               f"smallest penalty {min(penalties):.2e}")
 
 
+def study_mission() -> None:
+    """Every plan of a nominal closed-loop flight (plain-Python Vehicle + GuidanceComputer with the
+    defaults, paper mode, 0.1 s steps), with its batches of solves and profiles."""
+    import time
+
+    params, settings = VehicleParams(), GuidanceSettings()
+    vehicle, gc = Vehicle(params), GuidanceComputer(bg.onboard_model(params, settings), settings)
+    plan, rows = gc.plan, []
+
+    def counted(nav, hp):
+        t0 = time.perf_counter()
+        batches = bg.count_solves(lambda: rows.append(plan(nav, hp)))
+        ok = rows.pop()
+        rows.append((nav.t, nav.v_i, gc.cmd.h1, gc.cmd.h1p, gc.cmd.J_predicted, time.perf_counter() - t0, batches))
+        return ok
+
+    gc.plan = counted
+    for _ in range(5_000):
+        nav = bg.navigation(vehicle.observe())
+        c = gc.step(nav)
+        if c.cutoff:
+            break
+        vehicle.step(0.1, c.theta_t, c.throttle)
+    for t, v, h1, h1p, j, dt, batches in rows:
+        print(f"t = {t:6.1f} s, V_i = {v / bg.FT:6.0f} ft/s: h_1 = {h1:9.2f} m, h_1' = {h1p:7.4f} s, J = {j:.8f}; "
+              f"{dt * 1e3:6.1f} ms (with counting), {len(batches):2d} batches, {sum(batches):3d} profiles")
+    o = vehicle.observe()
+    print(f"{len(rows)} plans, {sum(sum(r[6]) for r in rows)} profiles; cutoff t = {o.t:.1f} s, "
+          f"h = {o.altitude / bg.FT:,.1f} ft, m/m0 = {o.mass / params.m0:.6f}")
+
+
 if __name__ == "__main__":
-    studies = {"starts": study_starts, "grid": study_grid, "penalty": study_penalty}
+    studies = {"starts": study_starts, "grid": study_grid, "penalty": study_penalty, "mission": study_mission}
     if len(sys.argv) != 2 or sys.argv[1] not in studies:
         raise SystemExit(f"usage: {sys.argv[0]} {{{','.join(studies)}}}")
     studies[sys.argv[1]]()
