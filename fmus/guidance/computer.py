@@ -182,7 +182,8 @@ class GuidanceComputer:
             candidates.insert(0, (self.cmd.h1, self.cmd.h1p))
         try:
             replan = payload.Replan()  # shared by the start choice and the optimiser
-            h1_0, h1p_0 = payload.best_start(start, nav.mass, self.model, targets, candidates, replan)
+            h1_0, h1p_0 = payload.best_start(start, nav.mass, self.model, targets, candidates, replan,
+                                             for_signum=s.mode == "paper")
             res = optimise(start, nav.mass, self.model, targets, h1_0, h1p_0, replan)
         except (ValueError, ArithmeticError, FloatingPointError) as exc:
             self._event(Event.NUMERICAL_FAILURE, f"re-plan at t={nav.t:.2f} s failed: {exc}")

@@ -513,15 +513,18 @@ def _difference_profiles(start: Start, targets: Targets, h1: float, h1p: float) 
 
 
 def best_start(start: Start, m_start: float, model: OnboardModel, targets: Targets,
-               candidates: list[tuple[float, float]], replan: Replan | None = None) -> tuple[float, float]:
+               candidates: list[tuple[float, float]], replan: Replan | None = None,
+               for_signum: bool = True) -> tuple[float, float]:
     """The candidate (h_1, h_1') with the highest cost: warm starts can be infeasible.
 
-    The first candidate is the likeliest start (the caller orders them): the penalty's differences
-    there, which SIGNUM's first step needs if it is taken, are in the same batch of solves."""
+    The first candidate is the likeliest start (the caller orders them): ``for_signum``, the
+    penalty's differences there, which SIGNUM's first step needs if it is taken, are in the same
+    batch of solves (L-BFGS-B does not use them)."""
     points = [_clip(start, targets, h1, h1p) for h1, h1p in candidates]
     profiles = [build_profile(start, targets, h1, h1p) for h1, h1p in points]
     # (the differences of every candidate would cost more than they save)
-    differences = _difference_profiles(start, targets, *points[0]) if targets.gimbal_penalty > 0.0 else []
+    differences = (_difference_profiles(start, targets, *points[0])
+                   if for_signum and targets.gimbal_penalty > 0.0 else [])
     evaluations = evaluate_many(profiles + differences, model, m_start, targets,
                                 replan if replan is not None else Replan())[:len(profiles)]
     _, h1, h1p = max((ev.cost, h1, h1p) for ev, (h1, h1p) in zip(evaluations, points))
