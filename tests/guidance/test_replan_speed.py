@@ -292,3 +292,12 @@ def test_penalty_differences_only_for_points_taken() -> None:
     res, batches = _search_from_the_old_start("q exit")
     assert sum(batches) == 13 and len(batches) == 6
     assert (res.h1, res.h1p) == pytest.approx((REFERENCE["paper/q exit"]["h1"], REFERENCE["paper/q exit"]["h1p"]), abs=1e-6)
+
+
+def test_lbfgsb_replan_is_batches_of_three() -> None:
+    """An L-BFGS-B re-plan is best_start's batch of its candidates (no penalty differences: L-BFGS-B
+    does not use them) and then one batch of three per point (the cost and its two differences)."""
+    batches = bench_guidance.count_solves(lambda: _plan("scipy", "launch"))
+    assert batches[0] == 2  # the two launch candidates alone
+    assert batches[1] == 2  # the start again (in the Replan's memo) and its two differences
+    assert set(batches[2:]) == {3}
