@@ -117,7 +117,7 @@ def test_mesh_refinement_converges() -> None:
 
 def test_open_loop_replay_through_vehicle_fmu_agrees(build_dir: Path) -> None:
     """Tolerances from the error budget (docs/optimum.md): mesh 80 ~ 1e-5 in m/m0 and ~100 ft; the
-    64-knot table in V_i ~ +1,600 ft, 2e-5; the 0.1 s zero-order hold ~ +900 ft, 2e-5."""
+    64-knot table in V_i ~ +1,950 ft, 2.4e-5; the 0.1 s zero-order hold ~ +1,050 ft, 1.3e-5."""
     sol = solve(nominal_model(), nominal_mission(), meshes=(40, 80), timeout=120)[-1]
     rep = replay(sol, build_dir / "BoostAscent-CGuidance.ssp")
     assert rep.status == "ok"
