@@ -1,0 +1,150 @@
+"""Median wall time of the payload evaluation alone: one ``evaluate_many`` batch, and the batches of a re-plan.
+
+Usage::
+
+    python benchmarks/bench_evaluate.py [--repeat 7] [--vehicle defaults|0ffa4e1] [--dump FILE] [--compare FILE]
+                                        [--tree DIR]
+
+The batches are recorded from ``GuidanceComputer.plan`` in both modes (paper: SIGNUM, scipy: L-BFGS-B,
+which evaluates one profile at a time) for the re-plan cases of benchmarks/bench_guidance.py (launch,
+q exit, past V_1), then replayed, in the same order, into a
+fresh ``payload.Replan`` (so the warm starts are those of the re-plan) and timed:
+
+- ``batch of 1`` / ``batch of 3``: median time of the replayed batches with that many new profiles
+  (not evaluated before in the re-plan: ``best_start``'s candidates; each SIGNUM step's profile with
+  its two penalty differences; a penalty difference alone); ``batches`` and ``profiles`` count
+  those that evaluated something;
+- ``all batches``: the replay of every batch of the re-plan (the evaluation part of its wall time).
+
+``--dump FILE`` writes every replayed profile's (J, penalty, feasible) to a JSON file;
+``--compare FILE`` reads such a file (e.g. made with ``--tree`` on an older checkout) and prints the
+largest relative change of J and the largest absolute change of the penalty, profile by profile.
+``--tree DIR`` times the ``fmus`` package of another checkout (the recorded batches are this
+checkout's profiles, evaluated there).
+"""
+from __future__ import annotations
+
+import argparse
+import copy
+import dataclasses
+import json
+import os
+import statistics
+import sys
+import time
+from pathlib import Path
+
+
+def _tree() -> Path:
+    for k, arg in enumerate(sys.argv):
+        if arg == "--tree" and k + 1 < len(sys.argv):
+            return Path(sys.argv[k + 1]).resolve()
+        if arg.startswith("--tree="):
+            return Path(arg.split("=", 1)[1]).resolve()
+    return Path(__file__).resolve().parents[1]
+
+
+sys.path.insert(0, str(_tree()))
+sys.path.insert(1, str(Path(__file__).resolve().parent))
+
+import bench_guidance as bg  # noqa: E402
+from fmus.guidance import payload  # noqa: E402
+from fmus.guidance.computer import GuidanceComputer, GuidanceSettings  # noqa: E402
+from fmus.vehicle.dynamics import Vehicle, VehicleParams  # noqa: E402
+
+
+def record(model, settings, pad, states, mode: str) -> dict[str, list]:
+    """The evaluate_many batches of a re-plan in ``mode`` per case: (profiles, m_start, targets)."""
+    out = {}
+    fresh = GuidanceComputer(model, dataclasses.replace(settings, mode=mode))
+    warm = copy.deepcopy(fresh)
+    assert warm.plan(pad, 0.0)
+    original = payload.evaluate_many
+    for name, base, nav in [("launch", fresh, pad)] + [(n, warm, states[n]) for n in ("q exit", "past V_1")]:
+        batches: list = []
+
+        def recording(profiles, model_, m_start, targets, replan, _b=batches):
+            _b.append((list(profiles), m_start, targets))
+            return original(profiles, model_, m_start, targets, replan)
+
+        def single(profile, model_, m_start, targets, replan=None, _b=batches):
+            _b.append(([profile], m_start, targets))
+            return original([profile], model_, m_start, targets, replan if replan is not None else payload.Replan())[0]
+
+        payload.evaluate_many, evaluate = recording, payload.evaluate
+        payload.evaluate = single
+        try:
+            copy.deepcopy(base).plan(nav, bg.hp_of(nav) if name != "launch" else 0.0)
+        finally:
+            payload.evaluate_many, payload.evaluate = original, evaluate
+        out[f"{mode}/{name}"] = batches
+    return out
+
+
+def replay(model, batches) -> tuple[list[float], list, list[int]]:
+    """Evaluate the batches in order into one fresh Replan: the time of each batch, the evaluations and
+    how many profiles of each batch were new (not evaluated before in the re-plan)."""
+    replan = payload.Replan()
+    times, evaluations, new = [], [], []
+    for profiles, m_start, targets in batches:
+        new.append(len({p for p in profiles if (p, m_start, targets) not in replan.evaluations}))
+        t0 = time.perf_counter()
+        evs = payload.evaluate_many(profiles, model, m_start, targets, replan)
+        times.append(time.perf_counter() - t0)
+        evaluations.extend(evs)
+    return times, evaluations, new
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--repeat", type=int, default=7)
+    ap.add_argument("--vehicle", choices=("defaults", "0ffa4e1"), default="defaults")
+    ap.add_argument("--dump", type=Path)
+    ap.add_argument("--compare", type=Path)
+    ap.add_argument("--tree", type=Path)
+    args = ap.parse_args(argv)
+    if args.vehicle == "defaults":
+        params, settings = VehicleParams(), GuidanceSettings()
+        model = bg.onboard_model(params, settings)
+        states = bg.fly_states(model, params, settings)
+    else:
+        params, settings = bg.VEHICLE_0FFA4E1, bg.settings_0ffa4e1()
+        model = bg.onboard_model(params, settings)
+        states = bg.FIXED_STATES
+    pad = bg.navigation(Vehicle(params).observe())
+    recorded = {**record(model, settings, pad, states, "paper"), **record(model, settings, pad, states, "scipy")}
+    print(f"payload evaluation of {Path(payload.__file__).resolve().parents[2]}, vehicle {args.vehicle}, "
+          f"median of {args.repeat} replays")
+    print(f"  {'case':15s} {'batches':>7s} {'profiles':>8s} {'batch of 1 ms':>13s} {'batch of 3 ms':>13s} "
+          f"{'all batches ms':>14s}")
+    dumped: dict[str, list] = {}
+    for name, batches in recorded.items():
+        per_size: dict[int, list[float]] = {1: [], 3: []}
+        totals = []
+        for _ in range(args.repeat):
+            times, evaluations, new = replay(model, batches)
+            totals.append(sum(times))
+            for k, t in zip(new, times):
+                if k in per_size:
+                    per_size[k].append(t)
+        dumped[name] = [(ev.J, ev.penalty, ev.feasible) for ev in evaluations]
+        med = {k: (f"{1e3 * statistics.median(v):13.2f}" if v else f"{'-':>13s}") for k, v in per_size.items()}
+        print(f"  {name:15s} {sum(k > 0 for k in new):7d} {sum(new):8d} {med[1]} {med[3]} "
+              f"{1e3 * statistics.median(totals):14.1f}")
+    print(f"  (load average {' '.join(f'{x:.2f}' for x in os.getloadavg())})")
+    if args.dump:
+        args.dump.write_text(json.dumps(dumped))
+    if args.compare:
+        ref = json.loads(args.compare.read_text())
+        for name, rows in dumped.items():
+            pairs = list(zip(ref[name], rows))
+            dj = max(abs(b[0] - a[0]) / abs(a[0]) for a, b in pairs)
+            dp = max(abs(b[1] - a[1]) for a, b in pairs)
+            flips = sum(a[2] != b[2] for a, b in pairs)
+            print(f"  {name:15s} vs {args.compare.name}: {len(pairs)} profiles, max |dJ|/J = {dj:.2e}, "
+                  f"max |d penalty| = {dp:.2e}, feasibility changed: {flips}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
