@@ -336,6 +336,12 @@ class _Newton:
         return r, dr
 
 
+#: a Newton step of Vdot at most this fraction of max(1, Vdot) is taken as the solution (quadratic
+#: convergence puts it ~1e-14 from the root, far inside the 1e-9 residual tolerance) instead of
+#: checking it with one more residual
+NEWTON_FINAL_STEP = 1e-7
+
+
 def solve_flat(model: OnboardModel, air: _Air, v: np.ndarray, hp: np.ndarray, m: np.ndarray, thrust: np.ndarray,
                hpp: np.ndarray | None = None, guess: np.ndarray | None = None, iterations: int = 30) -> np.ndarray:
     """Vdot of Eqs. (13)-(15) at each point: 1-D arrays of one size, ``air`` for the same points.
@@ -373,7 +379,8 @@ def solve_flat(model: OnboardModel, air: _Air, v: np.ndarray, hp: np.ndarray, m:
         below = np.where(rising, a_l, below)
         above = np.where(rising, above, a_l)
         steep = dr < -1e-12  # r falls through its root; otherwise Newton points the wrong way
-        step = a_l - r / np.where(steep, dr, -1.0)
+        delta = r / np.where(steep, dr, -1.0)
+        step = a_l - delta
         inside = steep & (step > below) & (step < above)
         if not inside.all():
             # outside: bisect; but first try the bound itself while no residual of the other sign was seen
@@ -381,8 +388,15 @@ def solve_flat(model: OnboardModel, air: _Air, v: np.ndarray, hp: np.ndarray, m:
                                 np.where(~rising & (below <= lo_l), lo_l, 0.5 * (below + above)))
             step = np.where(inside, step, fallback)
         step = np.where(going, step, a_l)
+        # a Newton step this small lands within (step / a)^2 of the root: final, without another residual
+        final = inside & (np.abs(delta) <= NEWTON_FINAL_STEP * np.maximum(1.0, a_l))
+        going &= ~final
+        n_going = np.count_nonzero(going)
         if n_going < going.size:  # drop the points that are done: every pass works on the live ones only
             a[live] = step
+            if n_going == 0:
+                live = live[:0]
+                break
             keep = np.flatnonzero(going)
             live = live[keep]
             newton = newton.subset(keep)
