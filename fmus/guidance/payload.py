@@ -120,57 +120,64 @@ def _march_mass(v: np.ndarray, levels: np.ndarray, m_vdot: np.ndarray, thrust: n
     """
     n = v.size
     slope = (m_vdot[1:] - m_vdot[:-1]) / (levels[1:] - levels[:-1])  # B per interval and grid point
-    intercept = (m_vdot[:-1] - slope * levels[:-1]).tolist()  # A
-    slope = slope.tolist()
+    intercept = m_vdot[:-1] - slope * levels[:-1]  # A
     flow = (thrust / (model.isp * model.g0)).tolist()
     dv = np.diff(v).tolist()
     floor_a = MIN_MARCH_ACCELERATION
-    mass = [0.0] * n
-    vdot = [0.0] * n
-    predicted = [0.0] * (n - 1)
+    mass: list[float] = []
+    vdot: list[float] = []
+    predicted: list[float] = []
+    put_mass, put_vdot, put_predicted = mass.append, vdot.append, predicted.append
     m = m_start
+    # the loop walks the points 1..n-1 with their values zipped (no indexing); f0 is the flow at the
+    # point the step starts from
+    f0 = flow[0]
     if levels.shape[0] == 3:  # one inner level: the interval is a comparison (inlined: the hot loop)
         inner = levels[1].tolist()
-        a_lo, a_hi = intercept
-        b_lo, b_hi = slope
+        a_lo, a_hi = intercept.tolist()
+        b_lo, b_hi = slope.tolist()
         a = a_hi[0] / m + b_hi[0] if m >= inner[0] else a_lo[0] / m + b_lo[0]
-        for j in range(n - 1):
-            mass[j] = m
-            vdot[j] = a
-            rate = flow[j] / (floor_a if floor_a > a else a)  # max(), NaN kept
-            m_pred = m - rate * dv[j]
-            m_pred = m_floor if m_floor > m_pred else m_pred
-            predicted[j] = m_pred
-            i = j + 1
-            a2 = a_hi[i] / m_pred + b_hi[i] if m_pred >= inner[i] else a_lo[i] / m_pred + b_lo[i]
-            rate2 = flow[i] / (floor_a if floor_a > a2 else a2)
-            m = m - 0.5 * (rate + rate2) * dv[j]
-            m = m_floor if m_floor > m else m
-            a = a_hi[i] / m + b_hi[i] if m >= inner[i] else a_lo[i] / m + b_lo[i]
+        for d, f1, mi, ah, bh, al, bl in zip(dv, flow[1:], inner[1:], a_hi[1:], b_hi[1:], a_lo[1:], b_lo[1:]):
+            put_mass(m)
+            put_vdot(a)
+            rate = f0 / (floor_a if floor_a > a else a)  # max(), NaN kept
+            m_pred = m - rate * d
+            if m_floor > m_pred:
+                m_pred = m_floor
+            put_predicted(m_pred)
+            a2 = ah / m_pred + bh if m_pred >= mi else al / m_pred + bl
+            rate2 = f1 / (floor_a if floor_a > a2 else a2)
+            m = m - 0.5 * (rate + rate2) * d
+            if m_floor > m:
+                m = m_floor
+            a = ah / m + bh if m >= mi else al / m + bl
+            f0 = f1
     else:
-        rows = levels.T.tolist()
-        last = levels.shape[0] - 1
         search = bisect.bisect_right
-
-        def accel(j: int, m: float) -> float:
-            k = search(rows[j], m, 1, last) - 1  # the interval [l_k, l_k+1] holding m (end ones beyond)
-            return intercept[k][j] / m + slope[k][j]
-
-        a = accel(0, m)
-        for j in range(n - 1):
-            mass[j] = m
-            vdot[j] = a
-            rate = flow[j] / (floor_a if floor_a > a else a)  # max(), NaN kept
-            m_pred = m - rate * dv[j]
-            m_pred = m_floor if m_floor > m_pred else m_pred
-            predicted[j] = m_pred
-            a2 = accel(j + 1, m_pred)
-            rate2 = flow[j + 1] / (floor_a if floor_a > a2 else a2)
-            m = m - 0.5 * (rate + rate2) * dv[j]
-            m = m_floor if m_floor > m else m
-            a = accel(j + 1, m)
-    mass[n - 1] = m
-    vdot[n - 1] = a
+        last = levels.shape[0] - 1
+        rows = levels.T.tolist()  # per point: its levels, intercepts and slopes by interval
+        a_col, b_col = intercept.T.tolist(), slope.T.tolist()
+        k = search(rows[0], m, 1, last) - 1  # the interval [l_k, l_k+1] holding m (end ones beyond)
+        a = a_col[0][k] / m + b_col[0][k]
+        for d, f1, row, ac, bc in zip(dv, flow[1:], rows[1:], a_col[1:], b_col[1:]):
+            put_mass(m)
+            put_vdot(a)
+            rate = f0 / (floor_a if floor_a > a else a)  # max(), NaN kept
+            m_pred = m - rate * d
+            if m_floor > m_pred:
+                m_pred = m_floor
+            put_predicted(m_pred)
+            k = search(row, m_pred, 1, last) - 1
+            a2 = ac[k] / m_pred + bc[k]
+            rate2 = f1 / (floor_a if floor_a > a2 else a2)
+            m = m - 0.5 * (rate + rate2) * d
+            if m_floor > m:
+                m = m_floor
+            k = search(row, m, 1, last) - 1
+            a = ac[k] / m + bc[k]
+            f0 = f1
+    put_mass(m)
+    put_vdot(a)
     return np.array(mass), np.array(vdot), predicted
 
 
