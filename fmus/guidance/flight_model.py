@@ -302,7 +302,8 @@ class _Newton:
     def residual(self, a: np.ndarray, slope: bool = True) -> tuple[np.ndarray, np.ndarray | None]:
         """r = F(Vdot) - Vdot and, with ``slope``, dr/dVdot (the chain rule through Eqs. 13-16)."""
         raw = self.k * a
-        s = np.minimum(np.maximum(raw, -1.0), 1.0)  # Eq. (15)
+        inside = float(np.abs(raw).max(initial=0.0)) < 1.0  # |sin gamma_i| < 1 everywhere: no clipping (the usual case)
+        s = raw if inside else np.minimum(np.maximum(raw, -1.0), 1.0)  # Eq. (15)
         s2 = s * s
         c = np.sqrt(1.0 - s2)
         ve = np.sqrt(self.d0sq + self.b * s2 / (1.0 + c))
@@ -322,8 +323,13 @@ class _Newton:
         r = (self.thrust * cr - hv * y) * self.inv_m - self.g * s - a  # Eq. (13)
         if not slope:
             return r, None
-        ds = np.where(np.abs(raw) > 1.0, 0.0, self.k)
-        dc = -s / np.maximum(c, 1e-300) * ds
+        # (the branches on inside / unclipped give the same values as the general expressions, fewer passes)
+        if inside:  # c > 0
+            ds = self.k
+            dc = -s / c * ds
+        else:
+            ds = np.where(np.abs(raw) > 1.0, 0.0, self.k)
+            dc = -s / np.maximum(c, 1e-300) * ds
         dve = -0.5 * self.b * dc / np.maximum(ve, 1e-300)
         du = -self.v0 * dc
         dhv = self.half_rho * dve
@@ -331,7 +337,10 @@ class _Newton:
         if self.m_curv is not None:
             dc_floor = np.where(c > 1e-6, dc, 0.0)
             dsr = dsr + self.m_curv * a * (2.0 - a * dc_floor / c_floor) / c_floor
-        dcr = np.where(np.abs(sr) < 1.0, -src / np.where(cr > 0.0, cr, 1.0), 0.0) * (dsr * self.inv_t)
+        if float(np.abs(sr).max(initial=0.0)) < 1.0:  # src = sr, cr > 0
+            dcr = -src / cr * (dsr * self.inv_t)
+        else:
+            dcr = np.where(np.abs(sr) < 1.0, -src / np.where(cr > 0.0, cr, 1.0), 0.0) * (dsr * self.inv_t)
         dr = (self.thrust * dcr - dhv * y - hv * ((cla * self.v0) * ds + self.cda * du)) * self.inv_m - self.g * ds - 1.0
         return r, dr
 
