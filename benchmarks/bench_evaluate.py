@@ -19,8 +19,10 @@ fresh ``payload.Replan`` (so the warm starts are those of the re-plan) and timed
 ``--dump FILE`` writes every replayed profile's (J, penalty, feasible) to a JSON file;
 ``--compare FILE`` reads such a file (e.g. made with ``--tree`` on an older checkout) and prints the
 largest relative change of J and the largest absolute change of the penalty, profile by profile.
-``--tree DIR`` times the ``fmus`` package of another checkout (the recorded batches are this
-checkout's profiles, evaluated there).
+``--batches FILE`` replays the batches pickled in FILE (recorded and written there if it does not exist),
+so that two checkouts evaluate the same profiles (L-BFGS-B's path, unlike SIGNUM's lattice, moves
+with any change of J in the last digits). ``--tree DIR`` times the ``fmus`` package of another
+checkout.
 """
 from __future__ import annotations
 
@@ -29,6 +31,7 @@ import copy
 import dataclasses
 import json
 import os
+import pickle
 import statistics
 import sys
 import time
@@ -102,6 +105,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--dump", type=Path)
     ap.add_argument("--compare", type=Path)
     ap.add_argument("--tree", type=Path)
+    ap.add_argument("--batches", type=Path, help="replay the batches pickled in this file (written if missing)")
     args = ap.parse_args(argv)
     if args.vehicle == "defaults":
         params, settings = VehicleParams(), GuidanceSettings()
@@ -112,7 +116,12 @@ def main(argv: list[str] | None = None) -> int:
         model = bg.onboard_model(params, settings)
         states = bg.FIXED_STATES
     pad = bg.navigation(Vehicle(params).observe())
-    recorded = {**record(model, settings, pad, states, "paper"), **record(model, settings, pad, states, "scipy")}
+    if args.batches and args.batches.exists():
+        recorded = pickle.loads(args.batches.read_bytes())
+    else:
+        recorded = {**record(model, settings, pad, states, "paper"), **record(model, settings, pad, states, "scipy")}
+        if args.batches:
+            args.batches.write_bytes(pickle.dumps(recorded))
     print(f"payload evaluation of {Path(payload.__file__).resolve().parents[2]}, vehicle {args.vehicle}, "
           f"median of {args.repeat} replays")
     print(f"  {'case':15s} {'batches':>7s} {'profiles':>8s} {'batch of 1 ms':>13s} {'batch of 3 ms':>13s} "

@@ -346,9 +346,9 @@ class _Newton:
 
 
 #: a Newton step of Vdot at most this fraction of max(1, Vdot) is taken as the solution (quadratic
-#: convergence puts it ~1e-14 from the root, far inside the 1e-9 residual tolerance) instead of
+#: convergence puts it ~1e-12 of Vdot from the root, inside the 1e-9 residual tolerance) instead of
 #: checking it with one more residual
-NEWTON_FINAL_STEP = 1e-7
+NEWTON_FINAL_STEP = 1e-6
 
 
 def solve_flat(model: OnboardModel, air: _Air, v: np.ndarray, hp: np.ndarray, m: np.ndarray, thrust: np.ndarray,
