@@ -1,0 +1,155 @@
+"""The cheaper profile evaluation (issue 18, docs/replan-evaluation.md) gives the J of the one it replaced.
+
+J and the penalty of profiles from the three re-plan states of benchmarks/bench_guidance.py (one crossing
+the q boundary at launch, one leaving it, one past V_1, where the junction moves ahead) are pinned to
+the values of main at 8b759b2 (before the change), evaluated alone and in one batch; the mechanisms
+(the Newton step taken as final, the residual's unclipped branch, the zipped mass march) are checked
+against their plain forms.
+"""
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from fmus.guidance import flight_model, payload
+from fmus.vehicle.dynamics import Vehicle
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "benchmarks"))
+import bench_guidance  # noqa: E402
+
+MODEL = bench_guidance.onboard_model(bench_guidance.VEHICLE_0FFA4E1, bench_guidance.settings_0ffa4e1())
+TARGETS = bench_guidance.settings_0ffa4e1().targets()
+
+
+def _start(case: str) -> tuple[tuple[float, float, float], float]:
+    if case == "launch":
+        pad = bench_guidance.navigation(Vehicle(bench_guidance.VEHICLE_0FFA4E1).observe())
+        return (pad.v_i, 0.0, 0.0), pad.mass
+    nav = bench_guidance.FIXED_STATES[case]
+    return (nav.v_i, nav.h, bench_guidance.hp_of(nav)), nav.mass
+
+
+#: (h_1 m, h_1' s) -> (J, penalty) at 8b759b2 (/tmp script: payload.evaluate of build_profile there)
+PINNED = {
+    "launch": {(56_388.0, 30.0): (0.10710900211454509, 0.018280056125541042),
+               (50_000.0, 20.0): (0.10658367803813269, 0.042402003290031444),
+               (60_000.0, 25.0): (0.10790543743457537, 0.022077067034167078)},
+    "q exit": {(56_007.0, 31.25): (0.094602650186441, 0.0323299114798874),
+               (60_000.0, 28.0): (0.09448886856272658, 0.03175825139392571),
+               (52_000.0, 35.0): (0.09464069658964684, 0.03375341053389608)},
+    "past V_1": {(72_075.9, 5.0): (0.09049475195996376, 0.07412667288842914),
+                 (80_000.0, 10.0): (0.09053175720807183, 0.0649751550263813),
+                 (70_000.0, 2.0): (0.09041319861386612, 0.08017292992956085)},
+}
+
+
+@pytest.mark.parametrize("case", list(PINNED))
+def test_J_equals_the_replaced_evaluation(case: str) -> None:
+    start, m_start = _start(case)
+    points = list(PINNED[case])
+    profiles = [payload.build_profile(start, TARGETS, h1, h1p) for h1, h1p in points]
+    alone = [payload.evaluate(p, MODEL, m_start, TARGETS) for p in profiles]
+    batch = payload.evaluate_many(profiles, MODEL, m_start, TARGETS, payload.Replan())
+    for point, one, many in zip(points, alone, batch):
+        j_ref, penalty_ref = PINNED[case][point]
+        for ev in (one, many):
+            assert ev.feasible
+            assert ev.J == pytest.approx(j_ref, rel=1e-9)
+            assert ev.penalty == pytest.approx(penalty_ref, rel=1e-7, abs=1e-12)
+    if case == "launch":
+        assert all(ev.on_boundary.any() for ev in alone)  # the q boundary's A-B segment is in these J
+    if case == "past V_1":
+        assert profiles[0].segments[0].vf > TARGETS.v1  # the junction moved ahead
+
+
+def _points(n_clipped: int):
+    """(V, h, h', m, trial Vdot) at the launch profile's points, and ``n_clipped`` more with
+    |sin gamma_i| = |h' Vdot / V| = 2 at the trial Vdot."""
+    start, m_start = _start("launch")
+    prof = payload.build_profile(start, TARGETS, 56_388.0, 30.0)
+    ev = payload.evaluate(prof, MODEL, m_start, TARGETS)
+    v, h, hp, m = ev.v[1:], ev.h[1:], prof.dh(ev.v[1:]), ev.mass[1:]
+    a = 0.97 * ev.vdot[1:]  # near the solution: sin(gamma_i) < 1 at every point
+    if n_clipped:
+        v, h, m, a = (np.append(x, x[-n_clipped:]) for x in (v, h, m, a))
+        hp = np.append(hp, 2.0 * v[-n_clipped:] / a[-n_clipped:])
+    return v, h, hp, m, a
+
+
+def _newton(v, h, hp, m) -> flight_model._Newton:
+    return flight_model._Newton(MODEL, flight_model._air(MODEL, v, h), v, hp, m, np.full(v.shape, MODEL.thrust), None)
+
+
+def test_residual_unclipped_branch_equals_the_general_expressions() -> None:
+    """The points' r and dr/dVdot are the same bit for bit whether the residual takes its unclipped branch
+    (no point clipped) or the general one (some other point clipped)."""
+    v, h, hp, m, a = _points(0)
+    v2, h2, hp2, m2, a2 = _points(3)
+    plain, general = _newton(v, h, hp, m), _newton(v2, h2, hp2, m2)
+    assert float(np.abs(plain.k * a).max()) < 1.0 < float(np.abs(general.k * a2).max())
+    r, dr = plain.residual(a)
+    r2, dr2 = general.residual(a2)
+    np.testing.assert_array_equal(r, r2[:r.size])
+    np.testing.assert_array_equal(dr, dr2[:r.size])
+
+
+def test_final_newton_steps_satisfy_the_balance() -> None:
+    """Vdot whose last Newton step was taken without a residual check solves Eq. (13) within the tolerance,
+    from a cold start, a near one and one within NEWTON_FINAL_STEP (the step taken at once)."""
+    v, h, hp, m, _ = _points(0)
+    newton = _newton(v, h, hp, m)
+    air, thrust = flight_model._air(MODEL, v, h), np.full(v.shape, MODEL.thrust)
+    exact = flight_model.solve_flat(MODEL, air, v, hp, m, thrust)
+    for guess in (None, 0.99 * exact, exact * (1.0 + 0.5 * flight_model.NEWTON_FINAL_STEP)):
+        vdot = flight_model.solve_flat(MODEL, air, v, hp, m, thrust, guess=guess)
+        r, _ = newton.residual(vdot, slope=False)
+        assert np.all(np.abs(r) <= 1e-9 * np.maximum(1.0, vdot))
+        np.testing.assert_allclose(vdot, exact, rtol=1e-9)
+
+
+def _reference_march(v, levels, m_vdot, thrust, model, m_start, m_floor):
+    """The Heun mass march of payload._march_mass written plainly (m Vdot linear in m per level interval)."""
+    n = v.size
+
+    def accel(j, m):
+        k = int(np.clip(np.searchsorted(levels[1:-1, j], m, "right"), 0, levels.shape[0] - 2))
+        slope = (m_vdot[k + 1, j] - m_vdot[k, j]) / (levels[k + 1, j] - levels[k, j])
+        return (m_vdot[k, j] - slope * levels[k, j]) / m + slope
+
+    flow = thrust / (model.isp * model.g0)
+    mass, vdot, predicted = np.zeros(n), np.zeros(n), np.zeros(n - 1)
+    m = m_start
+    for j in range(n - 1):
+        a = accel(j, m)
+        mass[j], vdot[j] = m, a
+        rate = flow[j] / max(a, payload.MIN_MARCH_ACCELERATION)
+        predicted[j] = m_pred = max(m - rate * (v[j + 1] - v[j]), m_floor)
+        rate2 = flow[j + 1] / max(accel(j + 1, m_pred), payload.MIN_MARCH_ACCELERATION)
+        m = max(m - 0.5 * (rate + rate2) * (v[j + 1] - v[j]), m_floor)
+    mass[-1], vdot[-1] = m, accel(n - 1, m)
+    return mass, vdot, predicted
+
+
+@pytest.mark.parametrize("n_levels", [3, 5])
+def test_march_equals_its_plain_form(n_levels: int) -> None:
+    start, m_start = _start("launch")
+    prof = payload.build_profile(start, TARGETS, 56_388.0, 30.0)
+    ev = payload.evaluate(prof, MODEL, m_start, TARGETS)
+    v, n = ev.v, ev.v.size
+    m_floor = payload.MASS_FLOOR_FRACTION * MODEL.m0
+    if n_levels == 3:
+        levels = ev.mass * np.array(payload.MASS_BRACKET)[:, None]
+    else:
+        levels = np.broadcast_to(np.geomspace(m_floor, m_start, 5)[:, None], (5, n))
+    air = flight_model._air(MODEL, np.tile(v, n_levels), np.tile(ev.h, n_levels))
+    thrust = np.full(v.shape, MODEL.thrust)
+    vd = flight_model.solve_flat(MODEL, air, np.tile(v, n_levels), np.tile(prof.dh(v), n_levels), levels.ravel(),
+                                 np.tile(thrust, n_levels))
+    m_vdot = levels * vd.reshape(levels.shape)
+    got = payload._march_mass(v, levels, m_vdot, thrust, MODEL, m_start, m_floor)
+    want = _reference_march(v, levels, m_vdot, thrust, MODEL, m_start, m_floor)
+    for g, w in zip(got, want):
+        np.testing.assert_allclose(np.asarray(g), w, rtol=1e-13)
