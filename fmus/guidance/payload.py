@@ -221,15 +221,15 @@ def _rows(air: _Air, idx: np.ndarray) -> _Air:
 
 
 def _vdot_between_levels(levels: np.ndarray, m_vdot: np.ndarray, masses: np.ndarray) -> np.ndarray:
-    """Vdot at ``masses`` (rows, per grid point) from m*Vdot solved at ``levels``: linear in m
-    between the two levels around each mass (extended beyond the end levels), a Newton start."""
-    if levels.shape[0] == 3:
-        k = (masses >= levels[1]).astype(np.intp)
+    """Vdot at ``masses`` (profile, row, point) from m*Vdot solved at ``levels`` (profile, level, point):
+    linear in m between the two levels around each mass (extended beyond the end levels), a Newton start."""
+    if levels.shape[1] == 3:
+        k = (masses >= levels[:, 1:2, :]).astype(np.intp)
     else:
-        k = np.clip((masses[:, None, :] >= levels[None, 1:-1, :]).sum(axis=1), 0, levels.shape[0] - 2)
-    col = np.arange(levels.shape[1])
-    m_lo, m_hi = levels[k, col], levels[k + 1, col]
-    f_lo, f_hi = m_vdot[k, col], m_vdot[k + 1, col]
+        k = np.clip((masses[:, :, None, :] >= levels[:, None, 1:-1, :]).sum(axis=2), 0, levels.shape[1] - 2)
+    k1 = k + 1
+    m_lo, m_hi = np.take_along_axis(levels, k, 1), np.take_along_axis(levels, k1, 1)
+    f_lo, f_hi = np.take_along_axis(m_vdot, k, 1), np.take_along_axis(m_vdot, k1, 1)
     return (f_lo + (f_hi - f_lo) * (masses - m_lo) / (m_hi - m_lo)) / masses
 
 
@@ -386,7 +386,7 @@ def _evaluate_many(profiles: list[Profile], model: OnboardModel, m_start: float,
     ab = [(math.nan, math.nan, math.nan)] * n_prof  # (V_A, V_B, gamma_c) per profile
     for _ in range(2):  # the second pass re-marches with A-B found at the refined mass
         fine = np.maximum(mass[:, None, :] * bracket, floor)
-        guess = np.concatenate([_vdot_between_levels(levels[p], solved[p], fine[p]).ravel() for p in range(n_prof)])
+        guess = _vdot_between_levels(levels, solved, fine).ravel()
         guess = np.where(np.isnan(guess), t_fine / fine.ravel(), guess)  # a coarse level not solved: cold
         vdot = solve_flat(model, air_fine, v_fine, hp_fine, fine.ravel(), t_fine, guess=guess)
         levels, solved = fine, fine * vdot.reshape(fine.shape)
