@@ -372,14 +372,17 @@ def solve_flat(model: OnboardModel, air: _Air, v: np.ndarray, hp: np.ndarray, m:
     everywhere = newton = _Newton(model, air, v, hp, m, thrust, hpp)
     lo_l, hi_l, below, above = lo, hi, lo.copy(), hi.copy()
     a_l = a
+    near_bound = True  # a point may sit on lo or hi: not after a pass of Newton steps all strictly inside them
     for _ in range(12):
         r, dr = newton.residual(a_l)
-        going = np.abs(r) > 1e-9 * np.maximum(1.0, a_l)  # a >= lo > 0
+        scale = np.maximum(1.0, a_l)  # a >= lo > 0
+        going = np.abs(r) > 1e-9 * scale
         rising = r > 0.0
-        at_bound = going & np.where(rising, a_l >= hi_l, a_l <= lo_l)
-        if at_bound.any():
-            pinned.append(live[at_bound])
-            going &= ~at_bound
+        if near_bound:
+            at_bound = going & np.where(rising, a_l >= hi_l, a_l <= lo_l)
+            if at_bound.any():
+                pinned.append(live[at_bound])
+                going &= ~at_bound
         n_going = np.count_nonzero(going)
         if n_going == 0:
             a[live] = a_l
@@ -391,14 +394,15 @@ def solve_flat(model: OnboardModel, air: _Air, v: np.ndarray, hp: np.ndarray, m:
         delta = r / np.where(steep, dr, -1.0)
         step = a_l - delta
         inside = steep & (step > below) & (step < above)
-        if not inside.all():
+        near_bound = not inside.all()
+        if near_bound:
             # outside: bisect; but first try the bound itself while no residual of the other sign was seen
             fallback = np.where(rising & (above >= hi_l), hi_l,
                                 np.where(~rising & (below <= lo_l), lo_l, 0.5 * (below + above)))
             step = np.where(inside, step, fallback)
         step = np.where(going, step, a_l)
         # a Newton step this small lands within (step / a)^2 of the root: final, without another residual
-        final = inside & (np.abs(delta) <= NEWTON_FINAL_STEP * np.maximum(1.0, a_l))
+        final = inside & (np.abs(delta) <= NEWTON_FINAL_STEP * scale)
         going &= ~final
         n_going = np.count_nonzero(going)
         if n_going < going.size:  # drop the points that are done: every pass works on the live ones only
