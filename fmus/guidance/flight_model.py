@@ -447,6 +447,16 @@ def flight_condition(model: OnboardModel, v, h, hp, m, thrust, vdot, hpp=None, a
     return FlightCondition(vdot, gi, ge, b.ve, b.q, b.lift, b.drag, theta, feasible)
 
 
+def dynamic_pressure_and_gamma(model: OnboardModel, air: _Air, v, hp, vdot) -> tuple[np.ndarray, np.ndarray]:
+    """q and gamma_i of :func:`flight_condition` at the solved ``vdot`` (the same expressions), without the rest."""
+    s = np.minimum(np.maximum(hp * vdot / v, -1.0), 1.0)  # Eq. (15)
+    c = np.sqrt(1.0 - s * s)
+    vh = v * c - model.v_surface
+    vv = v * s
+    ve = np.sqrt(vh * vh + vv * vv)
+    return air.half_rho * ve * ve, np.arcsin(s)
+
+
 def quasi_steady(model: OnboardModel, v: np.ndarray, h: np.ndarray, hp: np.ndarray, m: np.ndarray,
                  thrust: np.ndarray | float, hpp: np.ndarray | None = None, iterations: int = 30,
                  guess: np.ndarray | None = None) -> FlightCondition:

@@ -15,8 +15,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .flight_model import (OnboardModel, _Air, _air, balance_partials, flight_condition, q_boundary_flight,
-                           solve_flat)
+from .flight_model import (OnboardModel, _Air, _air, balance_partials, dynamic_pressure_and_gamma, flight_condition,
+                           q_boundary_flight, solve_flat)
 from .scalar_search import minimise_bounded
 from .spline import Profile, ProfileBasis
 
@@ -384,14 +384,18 @@ def _evaluate_many(profiles: list[Profile], model: OnboardModel, m_start: float,
     floor = m_lo * np.array([1.0, 1.01, 1.02])[None, :, None]
     on_ab = np.zeros((n_prof, n), dtype=bool)
     ab = [(math.nan, math.nan, math.nan)] * n_prof  # (V_A, V_B, gamma_c) per profile
-    for _ in range(2):  # the second pass re-marches with A-B found at the refined mass
+    for last_pass in (False, True):  # the second pass re-marches with A-B found at the refined mass
         fine = np.maximum(mass[:, None, :] * bracket, floor)
         guess = _vdot_between_levels(levels, solved, fine).ravel()
         guess = np.where(np.isnan(guess), t_fine / fine.ravel(), guess)  # a coarse level not solved: cold
         vdot = solve_flat(model, air_fine, v_fine, hp_fine, fine.ravel(), t_fine, guess=guess)
         levels, solved = fine, fine * vdot.reshape(fine.shape)
-        fc = flight_condition(model, v_all, h.ravel(), hp.ravel(), fine[:, 1].ravel(), t_all, vdot[middle], air=air)
-        exact_q, gamma_i = fc.q.reshape(n_prof, n), fc.gamma_i.reshape(n_prof, n)
+        if last_pass:  # its feasibility is the evaluation's; before, only q and gamma_i are read
+            fc = flight_condition(model, v_all, h.ravel(), hp.ravel(), fine[:, 1].ravel(), t_all, vdot[middle], air=air)
+            exact_q, gamma_i = fc.q, fc.gamma_i
+        else:
+            exact_q, gamma_i = dynamic_pressure_and_gamma(model, air, v_all, hp.ravel(), vdot[middle])
+        exact_q, gamma_i = exact_q.reshape(n_prof, n), gamma_i.reshape(n_prof, n)
         m_vdot = solved.copy()
         thrust = np.tile(grid.thrust, (n_prof, 1))
         on_ab = np.zeros((n_prof, n), dtype=bool)
