@@ -221,15 +221,19 @@ def _rows(air: _Air, idx: np.ndarray) -> _Air:
 
 
 def _vdot_between_levels(levels: np.ndarray, m_vdot: np.ndarray, masses: np.ndarray) -> np.ndarray:
-    """Vdot at ``masses`` (profile, row, point) from m*Vdot solved at ``levels`` (profile, level, point):
-    linear in m between the two levels around each mass (extended beyond the end levels), a Newton start."""
-    if levels.shape[1] == 3:
-        k = (masses >= levels[:, 1:2, :]).astype(np.intp)
-    else:
-        k = np.clip((masses[:, :, None, :] >= levels[:, None, 1:-1, :]).sum(axis=2), 0, levels.shape[1] - 2)
-    k1 = k + 1
-    m_lo, m_hi = np.take_along_axis(levels, k, 1), np.take_along_axis(levels, k1, 1)
-    f_lo, f_hi = np.take_along_axis(m_vdot, k, 1), np.take_along_axis(m_vdot, k1, 1)
+    """Vdot at ``masses`` (profile, row, point) from m*Vdot solved at ``levels`` (profile, level, point; or
+    1-D: the same levels everywhere): linear in m between the two levels around each mass (extended beyond
+    the end levels), a Newton start."""
+    if levels.ndim == 1:  # the coarse levels: one interval index per mass, the level values by it
+        k = np.clip(np.searchsorted(levels[1:-1], masses, "right"), 0, levels.size - 2)
+        m_lo, m_hi = levels[k], levels[k + 1]
+        f_lo, f_hi = np.take_along_axis(m_vdot, k, 1), np.take_along_axis(m_vdot, k + 1, 1)
+    else:  # three refined levels per point: the interval is a comparison with the middle one
+        upper = masses >= levels[:, 1:2, :]
+        m_lo = np.where(upper, levels[:, 1:2, :], levels[:, 0:1, :])
+        m_hi = np.where(upper, levels[:, 2:3, :], levels[:, 1:2, :])
+        f_lo = np.where(upper, m_vdot[:, 1:2, :], m_vdot[:, 0:1, :])
+        f_hi = np.where(upper, m_vdot[:, 2:3, :], m_vdot[:, 1:2, :])
     return (f_lo + (f_hi - f_lo) * (masses - m_lo) / (m_hi - m_lo)) / masses
 
 
@@ -371,7 +375,7 @@ def _evaluate_many(profiles: list[Profile], model: OnboardModel, m_start: float,
     if replan is not None:
         replan.coarse = (v, coarse, solved_all[0] / coarse, masses[0])
     mass = np.stack(masses)
-    levels = np.broadcast_to(coarse, solved_all.shape)
+    levels = coarse_levels
     solved = solved_all
     n_lev = len(MASS_BRACKET)
     point = (np.arange(n_prof)[:, None, None] * n + np.arange(n)[None, None, :]
