@@ -109,76 +109,92 @@ def velocity_grid(profile: Profile, n: int) -> np.ndarray:
 
 
 def _march_mass(v: np.ndarray, levels: np.ndarray, m_vdot: np.ndarray, thrust: np.ndarray,
-                model: OnboardModel, m_start: float, m_floor: float) -> tuple[np.ndarray, np.ndarray, list]:
-    """Integrate dm/dV = -T/(Isp g0 Vdot(V, m)) along the grid (Heun): mass and Vdot at the grid
-    points, and the predictor masses (at points 1 to n-1), which the march reads Vdot at too.
+                model: OnboardModel, m_start: float, m_floor: float) -> tuple[np.ndarray, np.ndarray]:
+    """Integrate dm/dV = -T/(Isp g0 Vdot(V, m)) along the grid (Heun): mass and Vdot at the grid points.
 
-    ``levels[k, j]`` are trial masses at grid point j (increasing in k) and ``m_vdot[k, j]``
+    ``levels[k, j]`` are three trial masses at grid point j (increasing in k) and ``m_vdot[k, j]``
     the solved m*Vdot there, which is nearly linear in m between close levels: Vdot = A/m + B
     in each interval (the end ones extended). A recurrence along V: plain floats, the interval
-    found by comparison (three levels) or bisection.
+    found by comparison with the middle level; the points' values zipped (no indexing).
     """
-    n = v.size
     slope = (m_vdot[1:] - m_vdot[:-1]) / (levels[1:] - levels[:-1])  # B per interval and grid point
     intercept = m_vdot[:-1] - slope * levels[:-1]  # A
     flow = (thrust / (model.isp * model.g0)).tolist()
     dv = np.diff(v).tolist()
     floor_a = MIN_MARCH_ACCELERATION
-    mass: list[float] = []
-    vdot: list[float] = []
-    predicted: list[float] = []
-    put_mass, put_vdot, put_predicted = mass.append, vdot.append, predicted.append
+    inner = levels[1].tolist()
+    a_lo, a_hi = intercept.tolist()
+    b_lo, b_hi = slope.tolist()
     m = m_start
-    # the loop walks the points 1..n-1 with their values zipped (no indexing); f0 is the flow at the
-    # point the step starts from
+    a = a_hi[0] / m + b_hi[0] if m >= inner[0] else a_lo[0] / m + b_lo[0]
+    mass, vdot = [m], [a]
+    put_mass, put_vdot = mass.append, vdot.append
+    f0 = flow[0]  # the flow at the point the step starts from
+    for d, f1, mi, ah, bh, al, bl in zip(dv, flow[1:], inner[1:], a_hi[1:], b_hi[1:], a_lo[1:], b_lo[1:]):
+        rate = f0 / (floor_a if floor_a > a else a)  # max(), NaN kept
+        m_pred = m - rate * d
+        if m_floor > m_pred:
+            m_pred = m_floor
+        a2 = ah / m_pred + bh if m_pred >= mi else al / m_pred + bl
+        rate2 = f1 / (floor_a if floor_a > a2 else a2)
+        m = m - 0.5 * (rate + rate2) * d
+        if m_floor > m:
+            m = m_floor
+        a = ah / m + bh if m >= mi else al / m + bl
+        put_mass(m)
+        put_vdot(a)
+        f0 = f1
+    return np.array(mass), np.array(vdot)
+
+
+def _coarse_path(v: np.ndarray, levels: np.ndarray, m_vdot: np.ndarray, thrust: np.ndarray, model: OnboardModel,
+                 m_start: float, m_floor: float) -> tuple[np.ndarray, int, int]:
+    """The Heun mass march of :func:`_march_mass` between any number of levels shared by every point
+    (1-D ``levels``, the coarse ones): the mass path, and where it first read an interval with a level
+    not solved (NaN in ``m_vdot``): (mass, that point or -1, that interval).
+
+    The mass only falls along the march (and each predictor mass lies below the mass it starts
+    from), so the interval of each read is found by walking down from the last one."""
+    slope = (m_vdot[1:] - m_vdot[:-1]) / (levels[1:] - levels[:-1])[:, None]
+    intercept = m_vdot[:-1] - slope * levels[:-1, None]
+    lv = levels.tolist()
+    last = len(lv) - 1
+    flow = (thrust / (model.isp * model.g0)).tolist()
+    dv = np.diff(v).tolist()
+    floor_a = MIN_MARCH_ACCELERATION
+    a_col, b_col = intercept.T.tolist(), slope.T.tolist()
+    mass: list[float] = [m_start]
+    put_mass = mass.append
+    m = m_start
+    k = bisect.bisect_right(lv, m, 1, last) - 1  # the interval [l_k, l_k+1] holding m (end ones beyond)
+    a = a_col[0][k] / m + b_col[0][k]
+    first, first_k = (0, k) if a != a else (-1, -1)  # NaN: a level not solved (or without a root)
     f0 = flow[0]
-    if levels.shape[0] == 3:  # one inner level: the interval is a comparison (inlined: the hot loop)
-        inner = levels[1].tolist()
-        a_lo, a_hi = intercept.tolist()
-        b_lo, b_hi = slope.tolist()
-        a = a_hi[0] / m + b_hi[0] if m >= inner[0] else a_lo[0] / m + b_lo[0]
-        for d, f1, mi, ah, bh, al, bl in zip(dv, flow[1:], inner[1:], a_hi[1:], b_hi[1:], a_lo[1:], b_lo[1:]):
-            put_mass(m)
-            put_vdot(a)
-            rate = f0 / (floor_a if floor_a > a else a)  # max(), NaN kept
-            m_pred = m - rate * d
-            if m_floor > m_pred:
-                m_pred = m_floor
-            put_predicted(m_pred)
-            a2 = ah / m_pred + bh if m_pred >= mi else al / m_pred + bl
-            rate2 = f1 / (floor_a if floor_a > a2 else a2)
-            m = m - 0.5 * (rate + rate2) * d
-            if m_floor > m:
-                m = m_floor
-            a = ah / m + bh if m >= mi else al / m + bl
-            f0 = f1
-    else:
-        search = bisect.bisect_right
-        last = levels.shape[0] - 1
-        rows = levels.T.tolist()  # per point: its levels, intercepts and slopes by interval
-        a_col, b_col = intercept.T.tolist(), slope.T.tolist()
-        k = search(rows[0], m, 1, last) - 1  # the interval [l_k, l_k+1] holding m (end ones beyond)
-        a = a_col[0][k] / m + b_col[0][k]
-        for d, f1, row, ac, bc in zip(dv, flow[1:], rows[1:], a_col[1:], b_col[1:]):
-            put_mass(m)
-            put_vdot(a)
-            rate = f0 / (floor_a if floor_a > a else a)  # max(), NaN kept
-            m_pred = m - rate * d
-            if m_floor > m_pred:
-                m_pred = m_floor
-            put_predicted(m_pred)
-            k = search(row, m_pred, 1, last) - 1
-            a2 = ac[k] / m_pred + bc[k]
-            rate2 = f1 / (floor_a if floor_a > a2 else a2)
-            m = m - 0.5 * (rate + rate2) * d
-            if m_floor > m:
-                m = m_floor
-            k = search(row, m, 1, last) - 1
-            a = ac[k] / m + bc[k]
-            f0 = f1
-    put_mass(m)
-    put_vdot(a)
-    return np.array(mass), np.array(vdot), predicted
+    j = 0
+    for d, f1, ac, bc in zip(dv, flow[1:], a_col[1:], b_col[1:]):
+        j += 1
+        rate = f0 / (floor_a if floor_a > a else a)  # max(), NaN kept
+        m_pred = m - rate * d
+        if m_floor > m_pred:
+            m_pred = m_floor
+        kp = k
+        while kp > 0 and lv[kp] > m_pred:
+            kp -= 1
+        a2 = ac[kp] / m_pred + bc[kp]
+        if a2 != a2 and m_pred == m_pred and first < 0:
+            first, first_k = j, kp
+        rate2 = f1 / (floor_a if floor_a > a2 else a2)
+        m = m - 0.5 * (rate + rate2) * d
+        if m_floor > m:
+            m = m_floor
+        while k > 0 and lv[k] > m:
+            k -= 1
+        a = ac[k] / m + bc[k]
+        if a != a and m == m and first < 0:
+            first, first_k = j, k
+        put_mass(m)
+        f0 = f1
+    return np.array(mass), first, first_k
 
 
 @dataclass(frozen=True)
@@ -277,22 +293,11 @@ def _coarse_march(model: OnboardModel, grid: _Grid, hp: np.ndarray, air: _Air, l
                                               grid.thrust[j], guess=start)
         todo = np.zeros(solved.shape, dtype=bool)
         for p in pending:
-            mass, _, predicted = _march_mass(grid.v, np.broadcast_to(levels[:, None], (levels.size, n)), solved[p],
-                                             grid.thrust, model, m_start, m_floor)
-            masses[p] = mass
-            # the intervals the march read: at each mass, and at each predictor mass (one point on)
-            at = np.concatenate([mass, predicted])
-            col = np.concatenate([np.arange(n), np.arange(1, n)])
-            ok = np.isfinite(at)
-            k = np.clip(np.searchsorted(levels, at[ok], "right") - 1, 0, k_max)
-            col = col[ok]
-            missing = ~(np.isfinite(solved[p, k, col]) & np.isfinite(solved[p, k + 1, col]))
-            if missing.any():
+            masses[p], first, k = _coarse_path(grid.v, levels, solved[p], grid.thrust, model, m_start, m_floor)
+            if first >= 0:
                 # the mass only falls along the march: from the first point that read a level not
                 # solved on, solve every level up to that interval's upper one
-                first = int(col[missing].min())
-                top = int(k[missing & (col == first)].max()) + 1
-                todo[p] = ((rows <= top) & (np.arange(n) >= first)) if attempt < 2 else True
+                todo[p] = ((rows <= k + 1) & (np.arange(n) >= first)) if attempt < 2 else True
         todo &= np.isnan(solved)  # (a level solved as NaN has nothing more to solve)
         pending = [p for p in pending if todo[p].any()]
         if not pending:
@@ -419,7 +424,7 @@ def _evaluate_many(profiles: list[Profile], model: OnboardModel, m_start: float,
                 thrust[p, seg] = np.where(ok, t_q[1], model.thrust)  # the throttled thrust of Eq. (25)
                 on_ab[p, seg] = ok
                 ab[p] = (float(v[ia]), float(v[ib]), g_c)
-            m_p, vdot_p, _ = _march_mass(v, fine[p], m_vdot[p], thrust[p], model, m_start, m_lo)
+            m_p, vdot_p = _march_mass(v, fine[p], m_vdot[p], thrust[p], model, m_start, m_lo)
             next_mass.append(m_p)
             vdots.append(vdot_p)
         mass, vdot = np.stack(next_mass), np.stack(vdots)

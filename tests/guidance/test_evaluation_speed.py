@@ -133,8 +133,7 @@ def _reference_march(v, levels, m_vdot, thrust, model, m_start, m_floor):
     return mass, vdot, predicted
 
 
-@pytest.mark.parametrize("n_levels", [3, 5])
-def test_march_equals_its_plain_form(n_levels: int) -> None:
+def _levels_and_m_vdot(n_levels: int):
     start, m_start = _start("launch")
     prof = payload.build_profile(start, TARGETS, 56_388.0, 30.0)
     ev = payload.evaluate(prof, MODEL, m_start, TARGETS)
@@ -143,13 +142,71 @@ def test_march_equals_its_plain_form(n_levels: int) -> None:
     if n_levels == 3:
         levels = ev.mass * np.array(payload.MASS_BRACKET)[:, None]
     else:
-        levels = np.broadcast_to(np.geomspace(m_floor, m_start, 5)[:, None], (5, n))
+        levels = np.broadcast_to(np.geomspace(m_floor, m_start, n_levels)[:, None], (n_levels, n))
     air = flight_model._air(MODEL, np.tile(v, n_levels), np.tile(ev.h, n_levels))
-    thrust = np.full(v.shape, MODEL.thrust)
     vd = flight_model.solve_flat(MODEL, air, np.tile(v, n_levels), np.tile(prof.dh(v), n_levels), levels.ravel(),
-                                 np.tile(thrust, n_levels))
-    m_vdot = levels * vd.reshape(levels.shape)
-    got = payload._march_mass(v, levels, m_vdot, thrust, MODEL, m_start, m_floor)
+                                 np.full(levels.size, MODEL.thrust))
+    return v, levels, levels * vd.reshape(levels.shape), np.full(v.shape, MODEL.thrust), m_start, m_floor
+
+
+def test_three_level_march_equals_its_plain_form() -> None:
+    v, levels, m_vdot, thrust, m_start, m_floor = _levels_and_m_vdot(3)
+    mass, vdot = payload._march_mass(v, levels, m_vdot, thrust, MODEL, m_start, m_floor)
     want = _reference_march(v, levels, m_vdot, thrust, MODEL, m_start, m_floor)
-    for g, w in zip(got, want):
-        np.testing.assert_allclose(np.asarray(g), w, rtol=1e-13)
+    np.testing.assert_allclose(mass, want[0], rtol=1e-13)
+    np.testing.assert_allclose(vdot, want[1], rtol=1e-13)
+
+
+def _first_unsolved_read(levels, m_vdot, mass, predicted):
+    """The reads of the plain march (each mass at its point, each predictor mass one point on) and the
+    first one whose interval has a level not solved: (point, interval) or (-1, -1)."""
+    n = mass.size
+    at = np.concatenate([mass, predicted])
+    col = np.concatenate([np.arange(n), np.arange(1, n)])
+    ok = np.isfinite(at)
+    k = np.clip(np.searchsorted(levels, at[ok], "right") - 1, 0, levels.size - 2)
+    col = col[ok]
+    missing = ~(np.isfinite(m_vdot[k, col]) & np.isfinite(m_vdot[k + 1, col]))
+    if not missing.any():
+        return -1, -1
+    first = int(col[missing].min())
+    return first, int(k[missing & (col == first)].max())
+
+
+@pytest.mark.parametrize("unsolved", [None, (2, 0), (3, 40), (1, 90)])
+def test_coarse_march_equals_its_plain_form(unsolved) -> None:
+    """The coarse march between five shared levels (intervals found by walking down) gives the plain
+    march's mass path, and the first read of a level not solved (here: level k from point j on)."""
+    v, levels, m_vdot, thrust, m_start, m_floor = _levels_and_m_vdot(5)
+    m_vdot = m_vdot.copy()
+    if unsolved is not None:
+        m_vdot[unsolved[0], unsolved[1]:] = np.nan
+    mass, first, k = payload._coarse_path(v, levels[:, 0], m_vdot, thrust, MODEL, m_start, m_floor)
+    want_mass, _, predicted = _reference_march(v, levels, m_vdot, thrust, MODEL, m_start, m_floor)
+    np.testing.assert_allclose(mass, want_mass, rtol=1e-13)
+    assert (first, k) == _first_unsolved_read(levels[:, 0], m_vdot, want_mass, predicted)
+    if unsolved is not None and unsolved[0] > 1:
+        assert first >= 0  # the path crosses these levels: the case is exercised
+
+
+def test_coarse_march_from_a_misleading_last_path_equals_a_cold_one(monkeypatch) -> None:
+    """The coarse march warm-started from a path that is this profile's for the first half and far below
+    it after (so it reads levels it did not solve, solves them and marches again) gives the path of the
+    march with every level solved."""
+    start, m_start = _start("launch")
+    prof = payload.build_profile(start, TARGETS, 56_388.0, 30.0)
+    grid = payload._grid(prof, MODEL, TARGETS.grid_points, None)
+    h, hp, _ = grid.basis.values(prof)
+    air = flight_model._air(MODEL, grid.v, h)
+    m_floor = payload.MASS_FLOOR_FRACTION * MODEL.m0
+    levels = np.geomspace(m_floor, m_start, payload.COARSE_MASS_LEVELS)
+    cold, solved = payload._coarse_march(MODEL, grid, hp[None, :], air, levels, m_start, m_floor, None)
+    vdot_last = solved[0] / levels[:, None]
+    misleading = cold[0].copy()
+    misleading[grid.v.size // 2:] = 1.05 * m_floor
+    solves = []
+    monkeypatch.setattr(payload, "solve_flat", lambda *a, **k: solves.append(a[2].size) or flight_model.solve_flat(*a, **k))
+    warm, solved_warm = payload._coarse_march(MODEL, grid, hp[None, :], air, levels, m_start, m_floor,
+                                              (vdot_last, misleading))
+    assert len(solves) >= 2 and np.isnan(solved_warm).any()  # re-solved, and not on every level
+    np.testing.assert_allclose(warm[0], cold[0], rtol=1e-9)
