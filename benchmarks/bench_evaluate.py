@@ -16,6 +16,10 @@ fresh ``payload.Replan`` (so the warm starts are those of the re-plan) and timed
   those that evaluated something;
 - ``all batches``: the replay of every batch of the re-plan (the evaluation part of its wall time).
 
+``--scaling`` adds the time of one batch of k = 1, 2, 3, 5, 9 new profiles (SIGNUM-like neighbours of the
+launch optimum, in a Replan warmed by one evaluation), which says what a profile costs once the batch's
+fixed part is paid.
+
 ``--dump FILE`` writes every replayed profile's (J, penalty, feasible) to a JSON file;
 ``--compare FILE`` reads such a file (e.g. made with ``--tree`` on an older checkout) and prints the
 largest relative change of J and the largest absolute change of the penalty, profile by profile.
@@ -98,6 +102,27 @@ def replay(model, batches) -> tuple[list[float], list, list[int]]:
     return times, evaluations, new
 
 
+def scaling(model, settings, pad, repeat: int) -> None:
+    """Median time of one evaluate_many batch of k new profiles near the launch optimum."""
+    targets = settings.targets()
+    start = (pad.v_i, max(pad.h, 0.0), 0.0)
+    h1, h1p = settings.h1_guess, settings.h1p_guess
+    print(f"  one batch of k new profiles (launch, around h_1 = {h1:.0f} m, h_1' = {h1p:.1f} s), median of {repeat}:")
+    for k in (1, 2, 3, 5, 9):
+        times = []
+        for r in range(repeat):
+            replan = payload.Replan()
+            payload.evaluate(payload.build_profile(start, targets, h1, h1p), model, pad.mass, targets, replan)
+            shift = 1.0 + 0.1 * r  # other profiles every repeat (the Replan memo would answer a revisited one)
+            profiles = [payload.build_profile(start, targets, h1 + (i + 1) * shift * 0.02 * targets.step_h1,
+                                              h1p + shift * 0.02 * targets.step_h1p * (i % 2)) for i in range(k)]
+            t0 = time.perf_counter()
+            payload.evaluate_many(profiles, model, pad.mass, targets, replan)
+            times.append(time.perf_counter() - t0)
+        med = 1e3 * statistics.median(times)
+        print(f"    k = {k}: {med:6.2f} ms ({med / k:5.2f} ms per profile)")
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--repeat", type=int, default=7)
@@ -105,6 +130,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--dump", type=Path)
     ap.add_argument("--compare", type=Path)
     ap.add_argument("--tree", type=Path)
+    ap.add_argument("--scaling", action="store_true", help="also time batches of 1, 2, 3, 5, 9 new profiles")
     ap.add_argument("--batches", type=Path, help="replay the batches pickled in this file (written if missing)")
     args = ap.parse_args(argv)
     if args.vehicle == "defaults":
@@ -141,6 +167,8 @@ def main(argv: list[str] | None = None) -> int:
         print(f"  {name:15s} {sum(k > 0 for k in new):7d} {sum(new):8d} {med[1]} {med[3]} "
               f"{1e3 * statistics.median(totals):14.1f}")
     print(f"  (load average {' '.join(f'{x:.2f}' for x in os.getloadavg())})")
+    if args.scaling:
+        scaling(model, settings, pad, args.repeat)
     if args.dump:
         args.dump.write_text(json.dumps(dumped))
     if args.compare:
