@@ -286,10 +286,12 @@ class _Newton:
         self.k = hp / v  # d sin(gamma_i) / d Vdot, Eq. (15)
         self.d0sq = (v - model.v_surface) ** 2
         self.b = 2.0 * model.v_surface * v
+        self.neg_half_b = -0.5 * self.b
         self.half_rho, self.sound, self.sound5 = air.half_rho, air.sound, 5.0 * air.sound
         self.cl_area = tuple(geo.wing_area * cl for cl in model.lift_coefficients)
         self.cda, self.cda_v0 = model.drag_area, model.drag_area * model.v_surface
         self.mgn, self.g = m * air.g_n, air.g
+        self.cda_v0_k, self.g_k = self.cda_v0 * self.k, self.g * self.k  # the slope's terms where nothing is clipped
         self.m, self.inv_m, self.thrust, self.inv_t = m, 1.0 / m, thrust, 1.0 / thrust
         self.m_curv = None if hpp is None else m * (hpp - hp / v)  # m V gamma_dot = m_curv Vdot^2 / c, Eq. (16)
 
@@ -312,7 +314,8 @@ class _Newton:
         cla = np.where(ve < self.sound, low, np.where(ve < self.sound5, mid, high))  # C_L by Mach regime
         hv = self.half_rho * ve
         x = self.cda_v0 * s - cla * u
-        y = (cla * self.v0) * s + self.cda * u
+        cla_v0 = cla * self.v0
+        y = cla_v0 * s + self.cda * u
         sr = self.mgn * c + hv * x  # T sin(theta_T - gamma_i), Eq. (14)
         if self.m_curv is not None:
             c_floor = np.maximum(c, 1e-6)
@@ -327,13 +330,15 @@ class _Newton:
         if inside:  # c > 0
             ds = self.k
             dc = -s / c * ds
+            cda_v0_ds, g_ds = self.cda_v0_k, self.g_k
         else:
             ds = np.where(np.abs(raw) > 1.0, 0.0, self.k)
             dc = -s / np.maximum(c, 1e-300) * ds
-        dve = -0.5 * self.b * dc / np.maximum(ve, 1e-300)
+            cda_v0_ds, g_ds = self.cda_v0 * ds, self.g * ds
+        dve = self.neg_half_b * dc / np.maximum(ve, 1e-300)
         du = -self.v0 * dc
         dhv = self.half_rho * dve
-        dsr = self.mgn * dc + dhv * x + hv * (self.cda_v0 * ds - cla * du)
+        dsr = self.mgn * dc + dhv * x + hv * (cda_v0_ds - cla * du)
         if self.m_curv is not None:
             dc_floor = np.where(c > 1e-6, dc, 0.0)
             dsr = dsr + self.m_curv * a * (2.0 - a * dc_floor / c_floor) / c_floor
@@ -341,7 +346,7 @@ class _Newton:
             dcr = -src / cr * (dsr * self.inv_t)
         else:
             dcr = np.where(np.abs(sr) < 1.0, -src / np.where(cr > 0.0, cr, 1.0), 0.0) * (dsr * self.inv_t)
-        dr = (self.thrust * dcr - dhv * y - hv * ((cla * self.v0) * ds + self.cda * du)) * self.inv_m - self.g * ds - 1.0
+        dr = (self.thrust * dcr - dhv * y - hv * (cla_v0 * ds + self.cda * du)) * self.inv_m - g_ds - 1.0
         return r, dr
 
 
