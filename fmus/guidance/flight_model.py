@@ -211,9 +211,10 @@ def balance_partials(model: OnboardModel, v, h, hp, m, thrust, vdot) -> tuple[np
     = 0), analytic: the chain rule through Eq. (15) for Vdot and h'; through the density, gravity
     and normal gravity for h (C_L is constant within a Mach regime)."""
     air = _air(model, v, h)
-    b = _balance_at(model, air, v, hp, m, thrust, vdot, None, derivative=True)
-    f_a = b.d_rhs
-    f_hp = _balance_at(model, air, v, hp, m, thrust, vdot, None, derivative=True, seed=vdot / v).d_rhs
+    # without V gamma_dot the chain rule is linear in d sin(gamma_i)/dx, which is h'/V for Vdot and
+    # Vdot/V for h' (Eq. 15): one pass with 1/V gives both
+    b = _balance_at(model, air, v, hp, m, thrust, vdot, None, derivative=True, seed=1.0 / v)
+    f_a, f_hp = hp * b.d_rhs, vdot * b.d_rhs
     s, c = b.sin_gi, b.cos_gi
     sdg = b.sin_ge * c - b.cos_ge * s
     cdg = b.cos_ge * c + b.sin_ge * s
