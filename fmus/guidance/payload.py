@@ -89,6 +89,10 @@ class Evaluation:
     v_a: float = math.nan  # point A (q boundary entry), nan if none
     v_b: float = math.nan
     gamma_c: float = math.nan
+    hp: np.ndarray | None = None  # h' at v (None: from the profile)
+    #: dh/dh_1, dh/dh_1', dh'/dh_1, dh'/dh_1' at v (the same for every two-segment profile on the grid; None:
+    #: from the profile)
+    junction_sensitivities: tuple | None = None
 
     @property
     def cost(self) -> float:
@@ -206,6 +210,9 @@ class _Grid:
     thrust: np.ndarray  # full thrust at every grid point
     basis: ProfileBasis  # h, h', h'' of the profiles on it
 
+    #: the B4 spline sensitivities of the grid's two-segment profiles (None for a single segment)
+    junction: tuple | None = None
+
     def rows(self, k: int) -> np.ndarray:
         return np.tile(np.arange(self.v.size), k)
 
@@ -215,7 +222,8 @@ def _grid(profile: Profile, model: OnboardModel, n: int, replan: "Replan | None"
     if replan is not None and knots in replan.grids:
         return replan.grids[knots]
     v = velocity_grid(profile, n)
-    grid = _Grid(v, np.full(v.shape, model.thrust), ProfileBasis(knots, v))
+    basis = ProfileBasis(knots, v)
+    grid = _Grid(v, np.full(v.shape, model.thrust), basis, basis.junction_sensitivities() if len(knots) == 3 else None)
     if replan is not None:
         replan.grids[knots] = grid
     return grid
@@ -454,16 +462,16 @@ def _evaluate_many(profiles: list[Profile], model: OnboardModel, m_start: float,
     for p in range(n_prof):
         feasible = bool(np.all(feasible_pt[p] | on_ab[p]) and mass[p, -1] > m_lo)
         out.append(Evaluation(float(mass[p, -1] / model.m0), float(penalty[p]), feasible, v, h[p], vdot[p], mass[p],
-                              thrust[p], q[p], on_ab[p], *ab[p]))
+                              thrust[p], q[p], on_ab[p], *ab[p], hp=hp[p], junction_sensitivities=grid.junction))
     return out
 
 
 def sensitivities(profile: Profile, model: OnboardModel, ev: Evaluation) -> tuple[float, float]:
     """dJ/dh_1 and dJ/dh_1' by Eq. (B4) (mass along the path frozen, segment AB excluded)."""
     v, h = ev.v, ev.h
-    hp = profile.dh(v)
+    hp = profile.dh(v) if ev.hp is None else ev.hp
     fa, fh, fp = balance_partials(model, v, h, hp, ev.mass, model.thrust, ev.vdot)
-    dh1, dh1p, dhp1, dhp1p = profile.sensitivities(v)
+    dh1, dh1p, dhp1, dhp1p = profile.sensitivities(v) if ev.junction_sensitivities is None else ev.junction_sensitivities
     xi = 1.0 - fa  # the xi_1 of Eq. (B23)
     k = model.thrust / (model.isp * model.m0 * model.g0)
     out = []

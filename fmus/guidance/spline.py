@@ -121,6 +121,13 @@ class ProfileBasis:
                             np.stack([b2[0] / w**2, b2[1] / w, b2[2] / w**2, b2[3] / w], axis=-1)])
             self._mats.append(np.where(inside[None, :, None], mat, 0.0))
 
+    def junction_sensitivities(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """dh/dh_1, dh/dh_1', dh'/dh_1, dh'/dh_1' at ``v`` of the two-segment profiles with these knots
+        (B25-B32: the basis columns of the junction, the same numbers as :meth:`Profile.sensitivities`)."""
+        first, second = self._mats
+        return (first[0][:, 2] + second[0][:, 0], first[0][:, 3] + second[0][:, 1],
+                first[1][:, 2] + second[1][:, 0], first[1][:, 3] + second[1][:, 1])
+
     def values(self, profile: "Profile") -> np.ndarray:
         """h, h', h'' of ``profile`` (whose knots are ``knots``) at ``v``, rows of a (3, n) array."""
         out = None

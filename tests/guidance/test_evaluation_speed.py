@@ -210,3 +210,21 @@ def test_coarse_march_from_a_misleading_last_path_equals_a_cold_one(monkeypatch)
                                               (vdot_last, misleading))
     assert len(solves) >= 2 and np.isnan(solved_warm).any()  # re-solved, and not on every level
     np.testing.assert_allclose(warm[0], cold[0], rtol=1e-9)
+
+
+@pytest.mark.parametrize("case", list(PINNED))
+def test_sensitivities_from_the_grid_equal_the_profiles(case: str) -> None:
+    """B4 from the h' and spline sensitivities an evaluation carries (the grid's, shared by a re-plan's
+    profiles) equals B4 from the profile itself."""
+    import dataclasses
+
+    start, m_start = _start(case)
+    for h1, h1p in PINNED[case]:
+        prof = payload.build_profile(start, TARGETS, h1, h1p)
+        ev = payload.evaluate(prof, MODEL, m_start, TARGETS)
+        for got, want in zip(ev.junction_sensitivities, prof.sensitivities(ev.v)):
+            np.testing.assert_allclose(got, want, rtol=1e-12, atol=1e-15)
+        np.testing.assert_allclose(ev.hp, prof.dh(ev.v), rtol=1e-12, atol=1e-15)
+        plain = dataclasses.replace(ev, hp=None, junction_sensitivities=None)
+        np.testing.assert_allclose(payload.sensitivities(prof, MODEL, ev), payload.sensitivities(prof, MODEL, plain),
+                                   rtol=1e-11)
