@@ -2,8 +2,8 @@
 
 Usage::
 
-    python benchmarks/bench_evaluate.py [--repeat 7] [--vehicle defaults|0ffa4e1] [--dump FILE] [--compare FILE]
-                                        [--tree DIR]
+    python benchmarks/bench_evaluate.py [--repeat 7] [--vehicle defaults|0ffa4e1] [--batches FILE] [--scaling]
+                                        [--dump FILE] [--compare FILE] [--tree DIR]
 
 The batches are recorded from ``GuidanceComputer.plan`` in both modes (paper: SIGNUM, scipy: L-BFGS-B,
 which evaluates one profile at a time) for the re-plan cases of benchmarks/bench_guidance.py (launch,
