@@ -15,8 +15,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .flight_model import (OnboardModel, _Air, _air, balance_partials, flight_condition, q_boundary_flight,
-                           solve_flat)
+from .flight_model import (OnboardModel, _Air, _air, balance_partials, dynamic_pressure_and_gamma, flight_condition,
+                           q_boundary_flight, solve_flat)
 from .scalar_search import minimise_bounded
 from .spline import Profile, ProfileBasis
 
@@ -89,6 +89,10 @@ class Evaluation:
     v_a: float = math.nan  # point A (q boundary entry), nan if none
     v_b: float = math.nan
     gamma_c: float = math.nan
+    hp: np.ndarray | None = None  # h' at v (None: from the profile)
+    #: dh/dh_1, dh/dh_1', dh'/dh_1, dh'/dh_1' at v (the same for every two-segment profile on the grid; None:
+    #: from the profile)
+    junction_sensitivities: tuple | None = None
 
     @property
     def cost(self) -> float:
@@ -109,69 +113,92 @@ def velocity_grid(profile: Profile, n: int) -> np.ndarray:
 
 
 def _march_mass(v: np.ndarray, levels: np.ndarray, m_vdot: np.ndarray, thrust: np.ndarray,
-                model: OnboardModel, m_start: float, m_floor: float) -> tuple[np.ndarray, np.ndarray, list]:
-    """Integrate dm/dV = -T/(Isp g0 Vdot(V, m)) along the grid (Heun): mass and Vdot at the grid
-    points, and the predictor masses (at points 1 to n-1), which the march reads Vdot at too.
+                model: OnboardModel, m_start: float, m_floor: float) -> tuple[np.ndarray, np.ndarray]:
+    """Integrate dm/dV = -T/(Isp g0 Vdot(V, m)) along the grid (Heun): mass and Vdot at the grid points.
 
-    ``levels[k, j]`` are trial masses at grid point j (increasing in k) and ``m_vdot[k, j]``
+    ``levels[k, j]`` are three trial masses at grid point j (increasing in k) and ``m_vdot[k, j]``
     the solved m*Vdot there, which is nearly linear in m between close levels: Vdot = A/m + B
     in each interval (the end ones extended). A recurrence along V: plain floats, the interval
-    found by comparison (three levels) or bisection.
+    found by comparison with the middle level; the points' values zipped (no indexing).
     """
-    n = v.size
     slope = (m_vdot[1:] - m_vdot[:-1]) / (levels[1:] - levels[:-1])  # B per interval and grid point
-    intercept = (m_vdot[:-1] - slope * levels[:-1]).tolist()  # A
-    slope = slope.tolist()
+    intercept = m_vdot[:-1] - slope * levels[:-1]  # A
     flow = (thrust / (model.isp * model.g0)).tolist()
     dv = np.diff(v).tolist()
     floor_a = MIN_MARCH_ACCELERATION
-    mass = [0.0] * n
-    vdot = [0.0] * n
-    predicted = [0.0] * (n - 1)
+    inner = levels[1].tolist()
+    a_lo, a_hi = intercept.tolist()
+    b_lo, b_hi = slope.tolist()
     m = m_start
-    if levels.shape[0] == 3:  # one inner level: the interval is a comparison (inlined: the hot loop)
-        inner = levels[1].tolist()
-        a_lo, a_hi = intercept
-        b_lo, b_hi = slope
-        a = a_hi[0] / m + b_hi[0] if m >= inner[0] else a_lo[0] / m + b_lo[0]
-        for j in range(n - 1):
-            mass[j] = m
-            vdot[j] = a
-            rate = flow[j] / (floor_a if floor_a > a else a)  # max(), NaN kept
-            m_pred = m - rate * dv[j]
-            m_pred = m_floor if m_floor > m_pred else m_pred
-            predicted[j] = m_pred
-            i = j + 1
-            a2 = a_hi[i] / m_pred + b_hi[i] if m_pred >= inner[i] else a_lo[i] / m_pred + b_lo[i]
-            rate2 = flow[i] / (floor_a if floor_a > a2 else a2)
-            m = m - 0.5 * (rate + rate2) * dv[j]
-            m = m_floor if m_floor > m else m
-            a = a_hi[i] / m + b_hi[i] if m >= inner[i] else a_lo[i] / m + b_lo[i]
-    else:
-        rows = levels.T.tolist()
-        last = levels.shape[0] - 1
-        search = bisect.bisect_right
+    a = a_hi[0] / m + b_hi[0] if m >= inner[0] else a_lo[0] / m + b_lo[0]
+    mass, vdot = [m], [a]
+    put_mass, put_vdot = mass.append, vdot.append
+    f0 = flow[0]  # the flow at the point the step starts from
+    for d, f1, mi, ah, bh, al, bl in zip(dv, flow[1:], inner[1:], a_hi[1:], b_hi[1:], a_lo[1:], b_lo[1:]):
+        rate = f0 / (floor_a if floor_a > a else a)  # max(), NaN kept
+        m_pred = m - rate * d
+        if m_floor > m_pred:
+            m_pred = m_floor
+        a2 = ah / m_pred + bh if m_pred >= mi else al / m_pred + bl
+        rate2 = f1 / (floor_a if floor_a > a2 else a2)
+        m = m - 0.5 * (rate + rate2) * d
+        if m_floor > m:
+            m = m_floor
+        a = ah / m + bh if m >= mi else al / m + bl
+        put_mass(m)
+        put_vdot(a)
+        f0 = f1
+    return np.array(mass), np.array(vdot)
 
-        def accel(j: int, m: float) -> float:
-            k = search(rows[j], m, 1, last) - 1  # the interval [l_k, l_k+1] holding m (end ones beyond)
-            return intercept[k][j] / m + slope[k][j]
 
-        a = accel(0, m)
-        for j in range(n - 1):
-            mass[j] = m
-            vdot[j] = a
-            rate = flow[j] / (floor_a if floor_a > a else a)  # max(), NaN kept
-            m_pred = m - rate * dv[j]
-            m_pred = m_floor if m_floor > m_pred else m_pred
-            predicted[j] = m_pred
-            a2 = accel(j + 1, m_pred)
-            rate2 = flow[j + 1] / (floor_a if floor_a > a2 else a2)
-            m = m - 0.5 * (rate + rate2) * dv[j]
-            m = m_floor if m_floor > m else m
-            a = accel(j + 1, m)
-    mass[n - 1] = m
-    vdot[n - 1] = a
-    return np.array(mass), np.array(vdot), predicted
+def _coarse_path(v: np.ndarray, levels: np.ndarray, m_vdot: np.ndarray, thrust: np.ndarray, model: OnboardModel,
+                 m_start: float, m_floor: float) -> tuple[np.ndarray, int, int]:
+    """The Heun mass march of :func:`_march_mass` between any number of levels shared by every point
+    (1-D ``levels``, the coarse ones): the mass path, and where it first read an interval with a level
+    not solved (NaN in ``m_vdot``): (mass, that point or -1, that interval).
+
+    The mass only falls along the march (and each predictor mass lies below the mass it starts
+    from), so the interval of each read is found by walking down from the last one."""
+    slope = (m_vdot[1:] - m_vdot[:-1]) / (levels[1:] - levels[:-1])[:, None]
+    intercept = m_vdot[:-1] - slope * levels[:-1, None]
+    lv = levels.tolist()
+    last = len(lv) - 1
+    flow = (thrust / (model.isp * model.g0)).tolist()
+    dv = np.diff(v).tolist()
+    floor_a = MIN_MARCH_ACCELERATION
+    a_col, b_col = intercept.T.tolist(), slope.T.tolist()
+    mass: list[float] = [m_start]
+    put_mass = mass.append
+    m = m_start
+    k = bisect.bisect_right(lv, m, 1, last) - 1  # the interval [l_k, l_k+1] holding m (end ones beyond)
+    a = a_col[0][k] / m + b_col[0][k]
+    first, first_k = (0, k) if a != a else (-1, -1)  # NaN: a level not solved (or without a root)
+    f0 = flow[0]
+    j = 0
+    for d, f1, ac, bc in zip(dv, flow[1:], a_col[1:], b_col[1:]):
+        j += 1
+        rate = f0 / (floor_a if floor_a > a else a)  # max(), NaN kept
+        m_pred = m - rate * d
+        if m_floor > m_pred:
+            m_pred = m_floor
+        kp = k
+        while kp > 0 and lv[kp] > m_pred:
+            kp -= 1
+        a2 = ac[kp] / m_pred + bc[kp]
+        if a2 != a2 and m_pred == m_pred and first < 0:
+            first, first_k = j, kp
+        rate2 = f1 / (floor_a if floor_a > a2 else a2)
+        m = m - 0.5 * (rate + rate2) * d
+        if m_floor > m:
+            m = m_floor
+        while k > 0 and lv[k] > m:
+            k -= 1
+        a = ac[k] / m + bc[k]
+        if a != a and m == m and first < 0:
+            first, first_k = j, k
+        put_mass(m)
+        f0 = f1
+    return np.array(mass), first, first_k
 
 
 @dataclass(frozen=True)
@@ -183,6 +210,9 @@ class _Grid:
     thrust: np.ndarray  # full thrust at every grid point
     basis: ProfileBasis  # h, h', h'' of the profiles on it
 
+    #: the B4 spline sensitivities of the grid's two-segment profiles (None for a single segment)
+    junction: tuple | None = None
+
     def rows(self, k: int) -> np.ndarray:
         return np.tile(np.arange(self.v.size), k)
 
@@ -192,7 +222,8 @@ def _grid(profile: Profile, model: OnboardModel, n: int, replan: "Replan | None"
     if replan is not None and knots in replan.grids:
         return replan.grids[knots]
     v = velocity_grid(profile, n)
-    grid = _Grid(v, np.full(v.shape, model.thrust), ProfileBasis(knots, v))
+    basis = ProfileBasis(knots, v)
+    grid = _Grid(v, np.full(v.shape, model.thrust), basis, basis.junction_sensitivities() if len(knots) == 3 else None)
     if replan is not None:
         replan.grids[knots] = grid
     return grid
@@ -214,15 +245,19 @@ def _rows(air: _Air, idx: np.ndarray) -> _Air:
 
 
 def _vdot_between_levels(levels: np.ndarray, m_vdot: np.ndarray, masses: np.ndarray) -> np.ndarray:
-    """Vdot at ``masses`` (rows, per grid point) from m*Vdot solved at ``levels``: linear in m
-    between the two levels around each mass (extended beyond the end levels), a Newton start."""
-    if levels.shape[0] == 3:
-        k = (masses >= levels[1]).astype(np.intp)
-    else:
-        k = np.clip((masses[:, None, :] >= levels[None, 1:-1, :]).sum(axis=1), 0, levels.shape[0] - 2)
-    col = np.arange(levels.shape[1])
-    m_lo, m_hi = levels[k, col], levels[k + 1, col]
-    f_lo, f_hi = m_vdot[k, col], m_vdot[k + 1, col]
+    """Vdot at ``masses`` (profile, row, point) from m*Vdot solved at ``levels`` (profile, level, point; or
+    1-D: the same levels everywhere): linear in m between the two levels around each mass (extended beyond
+    the end levels), a Newton start."""
+    if levels.ndim == 1:  # the coarse levels: one interval index per mass, the level values by it
+        k = np.clip(np.searchsorted(levels[1:-1], masses, "right"), 0, levels.size - 2)
+        m_lo, m_hi = levels[k], levels[k + 1]
+        f_lo, f_hi = np.take_along_axis(m_vdot, k, 1), np.take_along_axis(m_vdot, k + 1, 1)
+    else:  # three refined levels per point: the interval is a comparison with the middle one
+        upper = masses >= levels[:, 1:2, :]
+        m_lo = np.where(upper, levels[:, 1:2, :], levels[:, 0:1, :])
+        m_hi = np.where(upper, levels[:, 2:3, :], levels[:, 1:2, :])
+        f_lo = np.where(upper, m_vdot[:, 1:2, :], m_vdot[:, 0:1, :])
+        f_hi = np.where(upper, m_vdot[:, 2:3, :], m_vdot[:, 1:2, :])
     return (f_lo + (f_hi - f_lo) * (masses - m_lo) / (m_hi - m_lo)) / masses
 
 
@@ -266,22 +301,11 @@ def _coarse_march(model: OnboardModel, grid: _Grid, hp: np.ndarray, air: _Air, l
                                               grid.thrust[j], guess=start)
         todo = np.zeros(solved.shape, dtype=bool)
         for p in pending:
-            mass, _, predicted = _march_mass(grid.v, np.broadcast_to(levels[:, None], (levels.size, n)), solved[p],
-                                             grid.thrust, model, m_start, m_floor)
-            masses[p] = mass
-            # the intervals the march read: at each mass, and at each predictor mass (one point on)
-            at = np.concatenate([mass, predicted])
-            col = np.concatenate([np.arange(n), np.arange(1, n)])
-            ok = np.isfinite(at)
-            k = np.clip(np.searchsorted(levels, at[ok], "right") - 1, 0, k_max)
-            col = col[ok]
-            missing = ~(np.isfinite(solved[p, k, col]) & np.isfinite(solved[p, k + 1, col]))
-            if missing.any():
+            masses[p], first, k = _coarse_path(grid.v, levels, solved[p], grid.thrust, model, m_start, m_floor)
+            if first >= 0:
                 # the mass only falls along the march: from the first point that read a level not
                 # solved on, solve every level up to that interval's upper one
-                first = int(col[missing].min())
-                top = int(k[missing & (col == first)].max()) + 1
-                todo[p] = ((rows <= top) & (np.arange(n) >= first)) if attempt < 2 else True
+                todo[p] = ((rows <= k + 1) & (np.arange(n) >= first)) if attempt < 2 else True
         todo &= np.isnan(solved)  # (a level solved as NaN has nothing more to solve)
         pending = [p for p in pending if todo[p].any()]
         if not pending:
@@ -364,7 +388,7 @@ def _evaluate_many(profiles: list[Profile], model: OnboardModel, m_start: float,
     if replan is not None:
         replan.coarse = (v, coarse, solved_all[0] / coarse, masses[0])
     mass = np.stack(masses)
-    levels = np.broadcast_to(coarse, solved_all.shape)
+    levels = coarse_levels
     solved = solved_all
     n_lev = len(MASS_BRACKET)
     point = (np.arange(n_prof)[:, None, None] * n + np.arange(n)[None, None, :]
@@ -377,14 +401,18 @@ def _evaluate_many(profiles: list[Profile], model: OnboardModel, m_start: float,
     floor = m_lo * np.array([1.0, 1.01, 1.02])[None, :, None]
     on_ab = np.zeros((n_prof, n), dtype=bool)
     ab = [(math.nan, math.nan, math.nan)] * n_prof  # (V_A, V_B, gamma_c) per profile
-    for _ in range(2):  # the second pass re-marches with A-B found at the refined mass
+    for last_pass in (False, True):  # the second pass re-marches with A-B found at the refined mass
         fine = np.maximum(mass[:, None, :] * bracket, floor)
-        guess = np.concatenate([_vdot_between_levels(levels[p], solved[p], fine[p]).ravel() for p in range(n_prof)])
+        guess = _vdot_between_levels(levels, solved, fine).ravel()
         guess = np.where(np.isnan(guess), t_fine / fine.ravel(), guess)  # a coarse level not solved: cold
         vdot = solve_flat(model, air_fine, v_fine, hp_fine, fine.ravel(), t_fine, guess=guess)
         levels, solved = fine, fine * vdot.reshape(fine.shape)
-        fc = flight_condition(model, v_all, h.ravel(), hp.ravel(), fine[:, 1].ravel(), t_all, vdot[middle], air=air)
-        exact_q, gamma_i = fc.q.reshape(n_prof, n), fc.gamma_i.reshape(n_prof, n)
+        if last_pass:  # its feasibility is the evaluation's; before, only q and gamma_i are read
+            fc = flight_condition(model, v_all, h.ravel(), hp.ravel(), fine[:, 1].ravel(), t_all, vdot[middle], air=air)
+            exact_q, gamma_i = fc.q, fc.gamma_i
+        else:
+            exact_q, gamma_i = dynamic_pressure_and_gamma(model, air, v_all, hp.ravel(), vdot[middle])
+        exact_q, gamma_i = exact_q.reshape(n_prof, n), gamma_i.reshape(n_prof, n)
         m_vdot = solved.copy()
         thrust = np.tile(grid.thrust, (n_prof, 1))
         on_ab = np.zeros((n_prof, n), dtype=bool)
@@ -404,7 +432,7 @@ def _evaluate_many(profiles: list[Profile], model: OnboardModel, m_start: float,
                 thrust[p, seg] = np.where(ok, t_q[1], model.thrust)  # the throttled thrust of Eq. (25)
                 on_ab[p, seg] = ok
                 ab[p] = (float(v[ia]), float(v[ib]), g_c)
-            m_p, vdot_p, _ = _march_mass(v, fine[p], m_vdot[p], thrust[p], model, m_start, m_lo)
+            m_p, vdot_p = _march_mass(v, fine[p], m_vdot[p], thrust[p], model, m_start, m_lo)
             next_mass.append(m_p)
             vdots.append(vdot_p)
         mass, vdot = np.stack(next_mass), np.stack(vdots)
@@ -434,16 +462,16 @@ def _evaluate_many(profiles: list[Profile], model: OnboardModel, m_start: float,
     for p in range(n_prof):
         feasible = bool(np.all(feasible_pt[p] | on_ab[p]) and mass[p, -1] > m_lo)
         out.append(Evaluation(float(mass[p, -1] / model.m0), float(penalty[p]), feasible, v, h[p], vdot[p], mass[p],
-                              thrust[p], q[p], on_ab[p], *ab[p]))
+                              thrust[p], q[p], on_ab[p], *ab[p], hp=hp[p], junction_sensitivities=grid.junction))
     return out
 
 
 def sensitivities(profile: Profile, model: OnboardModel, ev: Evaluation) -> tuple[float, float]:
     """dJ/dh_1 and dJ/dh_1' by Eq. (B4) (mass along the path frozen, segment AB excluded)."""
     v, h = ev.v, ev.h
-    hp = profile.dh(v)
+    hp = profile.dh(v) if ev.hp is None else ev.hp
     fa, fh, fp = balance_partials(model, v, h, hp, ev.mass, model.thrust, ev.vdot)
-    dh1, dh1p, dhp1, dhp1p = profile.sensitivities(v)
+    dh1, dh1p, dhp1, dhp1p = profile.sensitivities(v) if ev.junction_sensitivities is None else ev.junction_sensitivities
     xi = 1.0 - fa  # the xi_1 of Eq. (B23)
     k = model.thrust / (model.isp * model.m0 * model.g0)
     out = []
