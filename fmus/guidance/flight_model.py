@@ -211,9 +211,10 @@ def balance_partials(model: OnboardModel, v, h, hp, m, thrust, vdot) -> tuple[np
     = 0), analytic: the chain rule through Eq. (15) for Vdot and h'; through the density, gravity
     and normal gravity for h (C_L is constant within a Mach regime)."""
     air = _air(model, v, h)
-    b = _balance_at(model, air, v, hp, m, thrust, vdot, None, derivative=True)
-    f_a = b.d_rhs
-    f_hp = _balance_at(model, air, v, hp, m, thrust, vdot, None, derivative=True, seed=vdot / v).d_rhs
+    # without V gamma_dot the chain rule is linear in d sin(gamma_i)/dx, which is h'/V for Vdot and
+    # Vdot/V for h' (Eq. 15): one pass with 1/V gives both
+    b = _balance_at(model, air, v, hp, m, thrust, vdot, None, derivative=True, seed=1.0 / v)
+    f_a, f_hp = hp * b.d_rhs, vdot * b.d_rhs
     s, c = b.sin_gi, b.cos_gi
     sdg = b.sin_ge * c - b.cos_ge * s
     cdg = b.cos_ge * c + b.sin_ge * s
@@ -286,10 +287,12 @@ class _Newton:
         self.k = hp / v  # d sin(gamma_i) / d Vdot, Eq. (15)
         self.d0sq = (v - model.v_surface) ** 2
         self.b = 2.0 * model.v_surface * v
+        self.neg_half_b = -0.5 * self.b
         self.half_rho, self.sound, self.sound5 = air.half_rho, air.sound, 5.0 * air.sound
         self.cl_area = tuple(geo.wing_area * cl for cl in model.lift_coefficients)
         self.cda, self.cda_v0 = model.drag_area, model.drag_area * model.v_surface
         self.mgn, self.g = m * air.g_n, air.g
+        self.cda_v0_k, self.g_k = self.cda_v0 * self.k, self.g * self.k  # the slope's terms where nothing is clipped
         self.m, self.inv_m, self.thrust, self.inv_t = m, 1.0 / m, thrust, 1.0 / thrust
         self.m_curv = None if hpp is None else m * (hpp - hp / v)  # m V gamma_dot = m_curv Vdot^2 / c, Eq. (16)
 
@@ -302,7 +305,8 @@ class _Newton:
     def residual(self, a: np.ndarray, slope: bool = True) -> tuple[np.ndarray, np.ndarray | None]:
         """r = F(Vdot) - Vdot and, with ``slope``, dr/dVdot (the chain rule through Eqs. 13-16)."""
         raw = self.k * a
-        s = np.minimum(np.maximum(raw, -1.0), 1.0)  # Eq. (15)
+        inside = float(np.abs(raw).max(initial=0.0)) < 1.0  # |sin gamma_i| < 1 everywhere: no clipping (the usual case)
+        s = raw if inside else np.minimum(np.maximum(raw, -1.0), 1.0)  # Eq. (15)
         s2 = s * s
         c = np.sqrt(1.0 - s2)
         ve = np.sqrt(self.d0sq + self.b * s2 / (1.0 + c))
@@ -311,7 +315,8 @@ class _Newton:
         cla = np.where(ve < self.sound, low, np.where(ve < self.sound5, mid, high))  # C_L by Mach regime
         hv = self.half_rho * ve
         x = self.cda_v0 * s - cla * u
-        y = (cla * self.v0) * s + self.cda * u
+        cla_v0 = cla * self.v0
+        y = cla_v0 * s + self.cda * u
         sr = self.mgn * c + hv * x  # T sin(theta_T - gamma_i), Eq. (14)
         if self.m_curv is not None:
             c_floor = np.maximum(c, 1e-6)
@@ -322,18 +327,34 @@ class _Newton:
         r = (self.thrust * cr - hv * y) * self.inv_m - self.g * s - a  # Eq. (13)
         if not slope:
             return r, None
-        ds = np.where(np.abs(raw) > 1.0, 0.0, self.k)
-        dc = -s / np.maximum(c, 1e-300) * ds
-        dve = -0.5 * self.b * dc / np.maximum(ve, 1e-300)
+        # (the branches on inside / unclipped give the same values as the general expressions, fewer passes)
+        if inside:  # c > 0
+            ds = self.k
+            dc = -s / c * ds
+            cda_v0_ds, g_ds = self.cda_v0_k, self.g_k
+        else:
+            ds = np.where(np.abs(raw) > 1.0, 0.0, self.k)
+            dc = -s / np.maximum(c, 1e-300) * ds
+            cda_v0_ds, g_ds = self.cda_v0 * ds, self.g * ds
+        dve = self.neg_half_b * dc / np.maximum(ve, 1e-300)
         du = -self.v0 * dc
         dhv = self.half_rho * dve
-        dsr = self.mgn * dc + dhv * x + hv * (self.cda_v0 * ds - cla * du)
+        dsr = self.mgn * dc + dhv * x + hv * (cda_v0_ds - cla * du)
         if self.m_curv is not None:
             dc_floor = np.where(c > 1e-6, dc, 0.0)
             dsr = dsr + self.m_curv * a * (2.0 - a * dc_floor / c_floor) / c_floor
-        dcr = np.where(np.abs(sr) < 1.0, -src / np.where(cr > 0.0, cr, 1.0), 0.0) * (dsr * self.inv_t)
-        dr = (self.thrust * dcr - dhv * y - hv * ((cla * self.v0) * ds + self.cda * du)) * self.inv_m - self.g * ds - 1.0
+        if float(np.abs(sr).max(initial=0.0)) < 1.0:  # src = sr, cr > 0
+            dcr = -src / cr * (dsr * self.inv_t)
+        else:
+            dcr = np.where(np.abs(sr) < 1.0, -src / np.where(cr > 0.0, cr, 1.0), 0.0) * (dsr * self.inv_t)
+        dr = (self.thrust * dcr - dhv * y - hv * (cla_v0 * ds + self.cda * du)) * self.inv_m - g_ds - 1.0
         return r, dr
+
+
+#: a Newton step of Vdot at most this fraction of max(1, Vdot) is taken as the solution (quadratic
+#: convergence puts it ~1e-12 of Vdot from the root, inside the 1e-9 residual tolerance) instead of
+#: checking it with one more residual
+NEWTON_FINAL_STEP = 1e-6
 
 
 def solve_flat(model: OnboardModel, air: _Air, v: np.ndarray, hp: np.ndarray, m: np.ndarray, thrust: np.ndarray,
@@ -357,14 +378,17 @@ def solve_flat(model: OnboardModel, air: _Air, v: np.ndarray, hp: np.ndarray, m:
     everywhere = newton = _Newton(model, air, v, hp, m, thrust, hpp)
     lo_l, hi_l, below, above = lo, hi, lo.copy(), hi.copy()
     a_l = a
+    near_bound = True  # a point may sit on lo or hi: not after a pass of Newton steps all strictly inside them
     for _ in range(12):
         r, dr = newton.residual(a_l)
-        going = np.abs(r) > 1e-9 * np.maximum(1.0, a_l)  # a >= lo > 0
+        scale = np.maximum(1.0, a_l)  # a >= lo > 0
+        going = np.abs(r) > 1e-9 * scale
         rising = r > 0.0
-        at_bound = going & np.where(rising, a_l >= hi_l, a_l <= lo_l)
-        if at_bound.any():
-            pinned.append(live[at_bound])
-            going &= ~at_bound
+        if near_bound:
+            at_bound = going & np.where(rising, a_l >= hi_l, a_l <= lo_l)
+            if at_bound.any():
+                pinned.append(live[at_bound])
+                going &= ~at_bound
         n_going = np.count_nonzero(going)
         if n_going == 0:
             a[live] = a_l
@@ -373,16 +397,25 @@ def solve_flat(model: OnboardModel, air: _Air, v: np.ndarray, hp: np.ndarray, m:
         below = np.where(rising, a_l, below)
         above = np.where(rising, above, a_l)
         steep = dr < -1e-12  # r falls through its root; otherwise Newton points the wrong way
-        step = a_l - r / np.where(steep, dr, -1.0)
+        delta = r / np.where(steep, dr, -1.0)
+        step = a_l - delta
         inside = steep & (step > below) & (step < above)
-        if not inside.all():
+        near_bound = not inside.all()
+        if near_bound:
             # outside: bisect; but first try the bound itself while no residual of the other sign was seen
             fallback = np.where(rising & (above >= hi_l), hi_l,
                                 np.where(~rising & (below <= lo_l), lo_l, 0.5 * (below + above)))
             step = np.where(inside, step, fallback)
         step = np.where(going, step, a_l)
+        # a Newton step this small lands within (step / a)^2 of the root: final, without another residual
+        final = inside & (np.abs(delta) <= NEWTON_FINAL_STEP * scale)
+        going &= ~final
+        n_going = np.count_nonzero(going)
         if n_going < going.size:  # drop the points that are done: every pass works on the live ones only
             a[live] = step
+            if n_going == 0:
+                live = live[:0]
+                break
             keep = np.flatnonzero(going)
             live = live[keep]
             newton = newton.subset(keep)
@@ -418,6 +451,16 @@ def flight_condition(model: OnboardModel, v, h, hp, m, thrust, vdot, hpp=None, a
     gi, ge, theta = b.angles()
     feasible = b.feasible & (np.abs(r) <= 1e-6 * np.maximum(1.0, np.abs(vdot)) + 1e-3) & (vdot > 1e-5)
     return FlightCondition(vdot, gi, ge, b.ve, b.q, b.lift, b.drag, theta, feasible)
+
+
+def dynamic_pressure_and_gamma(model: OnboardModel, air: _Air, v, hp, vdot) -> tuple[np.ndarray, np.ndarray]:
+    """q and gamma_i of :func:`flight_condition` at the solved ``vdot`` (the same expressions), without the rest."""
+    s = np.minimum(np.maximum(hp * vdot / v, -1.0), 1.0)  # Eq. (15)
+    c = np.sqrt(1.0 - s * s)
+    vh = v * c - model.v_surface
+    vv = v * s
+    ve = np.sqrt(vh * vh + vv * vv)
+    return air.half_rho * ve * ve, np.arcsin(s)
 
 
 def quasi_steady(model: OnboardModel, v: np.ndarray, h: np.ndarray, hp: np.ndarray, m: np.ndarray,

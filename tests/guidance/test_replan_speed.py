@@ -188,3 +188,116 @@ def test_newton_kernel_is_the_balance(with_hpp: bool) -> None:
         ok = b.feasible & (np.abs(b.sin_rel) < 0.999)
         assert ok.sum() > 0.5 * v.size
         np.testing.assert_allclose(dr[ok], ((up - down) / (2 * e))[ok], rtol=1e-5, atol=1e-8)
+
+
+def _bowl(x: np.ndarray) -> float:
+    """A smooth cost with its minimum beyond the first variable's upper bound (that bound active)."""
+    return float((x[0] - 7.0) ** 2 + 3.0 * np.sin(0.3 * x[1]) + 0.01 * (x[1] - 30.0) ** 2)
+
+
+@pytest.mark.parametrize("x0", [(5.0, 0.0), (6.096, 28.0), (1.0, 100.0)])
+def test_batched_lbfgsb_takes_scipys_own_steps(x0) -> None:
+    """L-BFGS-B with the cost and its forward differences from one batch (payload.lbfgsb_minimise)
+    visits exactly the points, and ends at exactly the point, of scipy's L-BFGS-B making the
+    differences itself (jac=None, eps and the 3x evaluation budget), on a deterministic cost;
+    a start on a bound (differences reversed) included."""
+    optimize = pytest.importorskip("scipy.optimize")
+    bounds = [(0.0, 6.096), (0.0, 100.0)]
+    own: list[tuple[float, ...]] = []
+
+    def one(x):
+        own.append(tuple(x))
+        return _bowl(x)
+
+    ref = optimize.minimize(one, np.array(x0), method="L-BFGS-B", bounds=bounds,
+                            options={"maxiter": 15, "maxfun": 3 * payload.LBFGSB_MAX_EVALUATIONS,
+                                     "eps": payload.LBFGSB_DIFFERENCE_STEP, "ftol": 1e-9, "gtol": 1e-7})
+    batched: list[tuple[float, ...]] = []
+    batches = []
+
+    def many(points):
+        batches.append(len(points))
+        batched.extend(tuple(p) for p in points)
+        return [_bowl(p) for p in points]
+
+    res = payload.lbfgsb_minimise(many, np.array(x0), bounds, optimize, maxiter=15)
+    assert batched == own  # bit for bit, in order
+    assert tuple(res.x) == tuple(ref.x) and res.nit == ref.nit and res.fun == ref.fun
+    assert set(batches) == {3} and len(batches) == len(own) // 3
+
+
+def test_lbfgsb_forward_steps_are_scipys() -> None:
+    """The difference steps equal scipy's own rule (its private helper, where this scipy has it)."""
+    numdiff = pytest.importorskip("scipy.optimize._numdiff")
+    adjust = getattr(numdiff, "_adjust_scheme_to_bounds", None)
+    if adjust is None:
+        pytest.skip("this scipy has no _adjust_scheme_to_bounds")
+    lower, upper = np.array([0.0, 0.0]), np.array([6.096, 100.0])
+    for x in ([0.0, 0.0], [6.096, 100.0], [6.0955, 99.9995], [3.0, 50.0]):
+        x = np.array(x)
+        want, _ = adjust(x, np.full(2, 1e-3), 1, "1-sided", lower, upper)
+        np.testing.assert_array_equal(payload.lbfgsb_forward_steps(x, 1e-3, lower, upper), want)
+    narrow_lo, narrow_hi = np.array([5.0, 0.0]), np.array([5.0005, 100.0])  # narrower than a step: to the far bound
+    x = np.array([5.0002, 10.0])
+    want, _ = adjust(x, np.full(2, 1e-3), 1, "1-sided", narrow_lo, narrow_hi)
+    np.testing.assert_array_equal(payload.lbfgsb_forward_steps(x, 1e-3, narrow_lo, narrow_hi), want)
+
+
+PATHS = json.loads((Path(__file__).parent / "fixtures" / "signum_paths_0ffa4e1.json").read_text())["paths"]
+
+
+def _search_from_the_old_start(case: str) -> tuple[payload.OptimisationResult, list[int]]:
+    """SIGNUM from the start GuidanceComputer.plan chose at 0ffa4e1 (its three candidates) for a
+    bench case, and the sizes of the batches of solves it took."""
+    settings = bench_guidance.settings_0ffa4e1()
+    targets = settings.targets()
+    nav = PAD if case == "launch" else bench_guidance.FIXED_STATES[case]
+    hp = 0.0 if case == "launch" else bench_guidance.hp_of(nav)
+    start = (nav.v_i, max(nav.h, 0.0), max(hp, 0.0))
+    candidates = [(settings.h1_guess, settings.h1p_guess), (0.5 * (start[1] + settings.h1_max), start[2])]
+    if case != "launch":
+        launch = REFERENCE["paper/launch"]
+        candidates.insert(0, (launch["h1"], launch["h1p"]))
+    batches: list[int] = []
+    evaluate_many = payload._evaluate_many
+
+    def counting(profiles, *args, **kwargs):
+        batches.append(len(profiles))
+        return evaluate_many(profiles, *args, **kwargs)
+
+    payload._evaluate_many = counting
+    try:
+        replan = payload.Replan()
+        h1, h1p = payload.best_start(start, nav.mass, MODEL, targets, candidates, replan)
+        return payload.optimise_signum(start, nav.mass, MODEL, targets, h1, h1p, replan), batches
+    finally:
+        payload._evaluate_many = evaluate_many
+
+
+@pytest.mark.parametrize("case", ["launch", "q exit", "past V_1"])
+def test_signum_visits_the_lattice_points_of_0ffa4e1(case: str) -> None:
+    """From the same start, SIGNUM visits exactly the (h_1, h_1') of commit 8b759b2, in order
+    (fixtures/signum_paths_0ffa4e1.json), although the penalty's differences of a point are now
+    solved only once the point is taken after a rejected step or at a level's first step, and the
+    first candidate's in best_start's batch: the same decisions from the same values."""
+    res, _ = _search_from_the_old_start(case)
+    visited = np.array([(h1, h1p) for h1, h1p, _ in res.history])
+    assert visited.shape == np.shape(PATHS[case])
+    np.testing.assert_allclose(visited, PATHS[case], rtol=0.0, atol=1e-9)
+
+
+def test_penalty_differences_only_for_points_taken() -> None:
+    """The q-exit re-plan (every level's first step rejected) solves 13 profiles, not 17: no
+    differences for the three rejected trial points, the first candidate's in best_start's batch."""
+    res, batches = _search_from_the_old_start("q exit")
+    assert sum(batches) == 13 and len(batches) == 6
+    assert (res.h1, res.h1p) == pytest.approx((REFERENCE["paper/q exit"]["h1"], REFERENCE["paper/q exit"]["h1p"]), abs=1e-6)
+
+
+def test_lbfgsb_replan_is_batches_of_three() -> None:
+    """An L-BFGS-B re-plan is best_start's batch of its candidates (no penalty differences: L-BFGS-B
+    does not use them) and then one batch of three per point (the cost and its two differences)."""
+    batches = bench_guidance.count_solves(lambda: _plan("scipy", "launch"))
+    assert batches[0] == 2  # the two launch candidates alone
+    assert batches[1] == 2  # the start again (in the Replan's memo) and its two differences
+    assert set(batches[2:]) == {3}
