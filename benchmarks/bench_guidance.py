@@ -13,7 +13,9 @@ Re-plan: ``GuidanceComputer.plan`` (multi-start choice + optimiser, Appendix B) 
 - past V_1: ~6,500 ft/s and ~178,000 ft (the junction moves ahead of the vehicle);
 
 the later two re-plan warm-started from a profile planned at launch, as in flight. Each repeat
-re-plans a fresh copy of the same computer. Ordinary step: ``GuidanceComputer.step`` on the
+re-plans a fresh copy of the same computer. Terminal plan: ``GuidanceComputer.plan_terminal`` (the bounded
+scalar search over the terminal slope h*', once per mission at h*) from the ``terminal`` state, on a copy
+of a computer that planned at launch. Ordinary step: ``GuidanceComputer.step`` on the
 current profile with no re-plan (initial phase, Eq. 17; terminal phase, Eq. 17 + PD of Eq. 26),
 timed over ``--steps`` calls per repeat. The medians over ``--repeat`` repeats are printed, and for each
 re-plan the number of batches of solves (``payload._evaluate_many`` calls) and of profiles they evaluated.
@@ -148,6 +150,23 @@ def bench_replans(model: OnboardModel, settings: GuidanceSettings, pad: Navigati
     return rows
 
 
+def bench_terminal(model: OnboardModel, settings: GuidanceSettings, pad: Navigation, nav: Navigation,
+                   repeat: int) -> tuple:
+    """Median (wall, CPU) of ``GuidanceComputer.plan_terminal`` from ``nav``, its result and batches."""
+    base = GuidanceComputer(model, dataclasses.replace(settings, mode="paper"))
+    assert base.plan(pad, 0.0)
+    times, cpus, ok = [], [], True
+    for _ in range(repeat):
+        gc = copy.deepcopy(base)
+        t0, c0 = time.perf_counter(), time.process_time()
+        ok &= gc.plan_terminal(nav, hp_of(nav))
+        times.append(time.perf_counter() - t0)
+        cpus.append(time.process_time() - c0)
+    batches = count_solves(lambda: copy.deepcopy(base).plan_terminal(nav, hp_of(nav)))
+    return (median_ms(times), min(times) * 1e3, max(times) * 1e3, ok, gc.cmd.J_terminal, median_ms(cpus),
+            gc.cmd.hstar_p, len(batches), sum(batches))
+
+
 def count_solves(run) -> list[int]:
     """The sizes (profiles) of the batches of solves ``run()`` makes (payload._evaluate_many calls;
     untimed). An empty list for a tree without that function."""
@@ -238,6 +257,7 @@ def report(title: str, model: OnboardModel, params: VehicleParams, settings: Gui
         print(f"  {name:9s} t={nav.t:6.1f} s  V_i={nav.v_i / FT:7.0f} ft/s  h={nav.h / FT:8.0f} ft  "
               f"m={nav.mass / params.m0:5.3f} m0  h'={hp_of(nav):5.1f} s")
     replans = bench_replans(model, settings, pad, states, args.repeat)
+    terminal = bench_terminal(model, settings, pad, states["terminal"], args.repeat)
     steps = bench_steps(model, settings, pad, states, args.repeat, args.steps)
     print(f"\nre-plan (GuidanceComputer.plan), median of {args.repeat}:")
     print(f"  {'mode':6s} {'state':9s} {'median ms':>10s} {'min ms':>8s} {'max ms':>8s} {'CPU ms':>8s}  ok    "
@@ -245,6 +265,9 @@ def report(title: str, model: OnboardModel, params: VehicleParams, settings: Gui
     for (mode, name), (med, lo, hi, ok, j, cpu, h1, h1p, n_batch, n_prof) in replans.items():
         print(f"  {mode:6s} {name:9s} {med:10.1f} {lo:8.1f} {hi:8.1f} {cpu:8.1f}  {str(ok):5s} {h1:10.1f} {h1p:9.4f}  "
               f"{j:.6f} {n_batch:7d} {n_prof:8d}")
+    med, lo, hi, ok, j, cpu, hsp, n_batch, n_prof = terminal
+    print(f"  {'paper':6s} {'terminal':9s} {med:10.1f} {lo:8.1f} {hi:8.1f} {cpu:8.1f}  {str(ok):5s} {'':>10s} {hsp:9.4f}  "
+          f"{j:.6f} {n_batch:7d} {n_prof:8d}   (plan_terminal: h*' in the h_1p column)")
     print("  (batches: evaluate_many batches of solves in one re-plan; profiles: the profiles they evaluated)")
     print(f"  (wall: perf_counter; CPU: process_time, median; load average {' '.join(f'{x:.2f}' for x in os.getloadavg())})")
     print(f"\nordinary step (GuidanceComputer.step, no re-plan), {args.steps} steps x {args.repeat}:")
