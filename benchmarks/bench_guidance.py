@@ -4,6 +4,7 @@ Usage::
 
     python benchmarks/bench_guidance.py [--repeat 7] [--steps 500] [--fly] [--vehicle both] [--tree DIR]
     python benchmarks/bench_guidance.py --batch-cost [--repeat 7]
+    python benchmarks/bench_guidance.py --terminal-stages [--repeat 7]
 
 Re-plan: ``GuidanceComputer.plan`` (multi-start choice + optimiser, Appendix B) in both modes,
 ``paper`` (SIGNUM steps, Eq. B3) and ``scipy`` (L-BFGS-B), from representative states:
@@ -241,6 +242,74 @@ def bench_batch_cost(model: OnboardModel, settings: GuidanceSettings, repeat: in
         print(f"  {k:2d} profiles {median_ms(times):7.2f} ms ({median_ms(times) / k:.2f} ms a profile)")
 
 
+def bench_terminal_stages(model: OnboardModel, settings: GuidanceSettings, nav: Navigation, repeat: int) -> None:
+    """Where the terminal plan's CPU time goes (payload.optimise_terminal_slope from ``nav``): the
+    quasi-steady solves of the coarse march, of the two refinement passes and the dynamic solve of
+    the gimbal penalty, the mass marches, the rest; and each evaluation's time in search order."""
+    names = ("coarse solves", "refinement solves", "dynamic solve", "mass marches", "evaluations")
+    totals: dict[str, list[float]] = {k: [] for k in names}
+    per_eval: list[list[float]] = []
+    calls: dict[str, int] = {}
+    saved = {k: getattr(payload, k) for k in ("solve_flat", "_coarse_march", "_march_mass", "_evaluate_many")}
+    inside_coarse = [False]
+
+    def timed(name, fn, key=None):
+        def run(*args, **kwargs):
+            c0 = time.process_time()
+            out = fn(*args, **kwargs)
+            spent = time.process_time() - c0
+            stage = key(args, kwargs) if key else name
+            if stage:
+                totals[stage][-1] += spent
+                calls[stage] = calls.get(stage, 0) + 1
+            if name == "evaluations":
+                per_eval[-1].append(spent)
+            return out
+        return run
+
+    def coarse(*args, **kwargs):
+        inside_coarse[0] = True
+        try:
+            return saved["_coarse_march"](*args, **kwargs)
+        finally:
+            inside_coarse[0] = False
+
+    def solve_stage(args, kwargs):
+        if inside_coarse[0]:
+            return "coarse solves"
+        return "dynamic solve" if (len(args) > 6 and args[6] is not None) or kwargs.get("hpp") is not None \
+            else "refinement solves"
+
+    payload.solve_flat = timed("solve", saved["solve_flat"], solve_stage)
+    payload._coarse_march = coarse
+    payload._march_mass = timed("mass marches", saved["_march_mass"])
+    payload._evaluate_many = timed("evaluations", saved["_evaluate_many"])
+    args = ((nav.v_i, nav.h), nav.mass, model, settings.targets(), hp_of(nav))
+    try:
+        for _ in range(repeat):
+            for k in names:
+                totals[k].append(0.0)
+            per_eval.append([])
+            payload.optimise_terminal_slope(*args)
+    finally:
+        for k, fn in saved.items():
+            setattr(payload, k, fn)
+    n_eval = len(per_eval[0])
+    print(f"\nterminal plan (payload.optimise_terminal_slope), CPU (process_time), median of {repeat}: "
+          f"{n_eval} evaluations")
+    whole = median_ms(totals["evaluations"])
+    parts = 0.0
+    for k in names[:-1]:
+        parts += median_ms(totals[k])
+        print(f"  {k:18s} {median_ms(totals[k]):7.2f} ms a plan  {median_ms(totals[k]) / n_eval:6.3f} ms an evaluation "
+              f"({calls[k] // repeat} calls)")
+    print(f"  {'the rest':18s} {whole - parts:7.2f} ms a plan  {(whole - parts) / n_eval:6.3f} ms an evaluation")
+    print(f"  {'all evaluations':18s} {whole:7.2f} ms a plan  {whole / n_eval:6.3f} ms an evaluation")
+    print("  each evaluation, in search order (ms): "
+          + " ".join(f"{1e3 * statistics.median(col):.2f}" for col in zip(*per_eval)))
+    print(f"  (load average {' '.join(f'{x:.2f}' for x in os.getloadavg())})")
+
+
 def report(title: str, model: OnboardModel, params: VehicleParams, settings: GuidanceSettings,
            states: dict[str, Navigation] | None, args: argparse.Namespace) -> None:
     """Benchmark one vehicle: re-plans from ``states`` (None: from a fresh flight) and ordinary steps."""
@@ -288,11 +357,16 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--tree", type=Path, help="time the fmus package of this checkout instead of this one's")
     ap.add_argument("--batch-cost", action="store_true",
                     help="only the cost of one batch of solves of 1-12 profiles (0ffa4e1 vehicle, launch profiles)")
+    ap.add_argument("--terminal-stages", action="store_true",
+                    help="only where the terminal plan's time goes (0ffa4e1 vehicle, the fixed terminal state)")
     args = ap.parse_args(argv)
     print(f"guidance of {Path(sys.modules[GuidanceComputer.__module__].__file__).resolve().parents[2]}")
     pinned = settings_0ffa4e1()
     if args.batch_cost:
         bench_batch_cost(onboard_model(VEHICLE_0FFA4E1, pinned), pinned, args.repeat)
+        return 0
+    if args.terminal_stages:
+        bench_terminal_stages(onboard_model(VEHICLE_0FFA4E1, pinned), pinned, FIXED_STATES["terminal"], args.repeat)
         return 0
     if args.vehicle in ("0ffa4e1", "both"):
         report("vehicle 0ffa4e1 (VEHICLE_0FFA4E1, settings_0ffa4e1)", onboard_model(VEHICLE_0FFA4E1, pinned),

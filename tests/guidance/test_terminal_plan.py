@@ -74,3 +74,15 @@ def test_terminal_plan_is_deterministic() -> None:
     """Bit-identical in one process (the Replan is the plan's own, nothing carried between plans)."""
     first, second = payload.optimise_terminal_slope(*ARGS), payload.optimise_terminal_slope(*ARGS)
     assert first[0] == second[0] and first[1].J == second[1].J and first[1].penalty == second[1].penalty
+
+
+def test_bench_times_the_terminal_plan_by_stage() -> None:
+    """benchmarks/bench_guidance.py --terminal-stages as typed: every stage and the evaluation count."""
+    import subprocess
+
+    proc = subprocess.run([sys.executable, str(ROOT / "benchmarks" / "bench_guidance.py"), "--terminal-stages",
+                           "--repeat", "1"], capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    for stage in ("coarse solves", "refinement solves", "dynamic solve", "mass marches", "the rest", "all evaluations"):
+        assert stage in proc.stdout
+    assert "19 evaluations" in proc.stdout  # the search's trials from the fixed terminal state
