@@ -245,12 +245,15 @@ def bench_batch_cost(model: OnboardModel, settings: GuidanceSettings, repeat: in
 def bench_terminal_stages(model: OnboardModel, settings: GuidanceSettings, nav: Navigation, repeat: int) -> None:
     """Where the terminal plan's CPU time goes (payload.optimise_terminal_slope from ``nav``): the
     quasi-steady solves of the coarse march, of the two refinement passes and the dynamic solve of
-    the gimbal penalty, the mass marches, the rest; and each evaluation's time in search order."""
+    the gimbal penalty, the mass marches (Python recurrences along V), the rest; and each evaluation's
+    time in search order."""
     names = ("coarse solves", "refinement solves", "dynamic solve", "mass marches", "evaluations")
     totals: dict[str, list[float]] = {k: [] for k in names}
     per_eval: list[list[float]] = []
     calls: dict[str, int] = {}
-    saved = {k: getattr(payload, k) for k in ("solve_flat", "_coarse_march", "_march_mass", "_evaluate_many")}
+    # the mass marches: the refined ones and, where the tree has it apart, the coarse march's path
+    marches = [k for k in ("_march_mass", "_coarse_path") if hasattr(payload, k)]
+    saved = {k: getattr(payload, k) for k in ("solve_flat", "_coarse_march", "_evaluate_many", *marches)}
     inside_coarse = [False]
 
     def timed(name, fn, key=None):
@@ -282,7 +285,8 @@ def bench_terminal_stages(model: OnboardModel, settings: GuidanceSettings, nav: 
 
     payload.solve_flat = timed("solve", saved["solve_flat"], solve_stage)
     payload._coarse_march = coarse
-    payload._march_mass = timed("mass marches", saved["_march_mass"])
+    for k in marches:
+        setattr(payload, k, timed("mass marches", saved[k]))
     payload._evaluate_many = timed("evaluations", saved["_evaluate_many"])
     args = ((nav.v_i, nav.h), nav.mass, model, settings.targets(), hp_of(nav))
     try:
