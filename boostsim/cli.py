@@ -347,7 +347,8 @@ def _run(args: argparse.Namespace) -> int:
     system, name = prepared.system, prepared.system.name
     to_paper = (lambda results: convert_results(results, paper_units(system))) if args.units == "paper" else None
     try:
-        flown, signal_name, summary_path = flight.fly_supervised(case, prepared, convert_results=to_paper)
+        flown, signal_name, summary_path = flight.fly_supervised(case, prepared, convert_results=to_paper,
+                                                                 meanwhile=mission.summary_modules)
         result, summary = flown.result, flown.summary
     except OrchestratorError as e:
         _error(e)

@@ -14,6 +14,9 @@
 * a child that dies (an FMU segfault, SIGKILL) gives ``Vehicle crashed (SIGSEGV) during fmi2DoStep
   at t=50.1`` from the trace; the results file is rewritten from the spool, so it holds every
   finished step;
+* with the system ``loaded`` and CSV results, this process writes the CSV from the spool as the rows
+  arrive (:class:`~orchestrator.recording.SpoolFollower`, every :data:`FOLLOW_SECONDS`) while the
+  child only simulates: the formatting, a third of the loop's cost, runs on another core;
 * the work folder is removed in every case.
 
 :func:`lock_out_dir` makes the output folder exclusive to one run (checked before anything runs).
@@ -31,7 +34,7 @@ import subprocess
 import sys
 import time
 from pathlib import Path
-from typing import Any, Iterator, Optional
+from typing import Any, Callable, Iterator, Optional
 
 import numpy as np
 
@@ -40,6 +43,8 @@ from .errors import OrchestratorError
 
 #: seconds a child may take to stop after a forwarded signal before it is killed
 GRACE_SECONDS = 5.0
+#: the supervisor appends the child's new rows to the CSV at least this often
+FOLLOW_SECONDS = 0.05
 LOCK_FILE = ".boostsim.lock"
 #: signals that mean the child crashed (rather than was killed)
 CRASH_SIGNALS = {signal.SIGSEGV, signal.SIGBUS, signal.SIGFPE, signal.SIGILL, signal.SIGABRT}
@@ -95,15 +100,17 @@ def run_supervised(system_path: Path, *, out_dir: Path, output_name: str, output
                    step: Optional[float] = None, stop_time: Optional[float] = None,
                    algorithm: Optional[str] = None, overrides: Optional[list[str]] = None,
                    progress: Optional[bool] = None, system_file: Optional[str] = None,
-                   loaded: Any = None) -> tuple[Any, Optional[str]]:
+                   loaded: Any = None, meanwhile: Optional[Callable[[], None]] = None) -> tuple[Any, Optional[str]]:
     """Run in a child process (see the module docstring); the caller holds :func:`lock_out_dir`.
 
-    ``loaded``: the same system already loaded by the caller (its recorded columns are then known
-    even if the child dies before it reports them).  Returns ``(result, signal_name)``: the
+    ``loaded``: the same system already loaded (and still open) by the caller: its recorded columns are
+    then known even if the child dies before it reports them, and a forked child flies it without
+    loading it again (a fresh interpreter loads it). ``meanwhile``: called once while the child runs (this
+    process would wait otherwise; e.g. to import what the caller needs afterwards).  Returns ``(result, signal_name)``: the
     :class:`RunResult` and the name of the signal that interrupted the supervisor (None if none).  User mistakes found by the child raise OrchestratorError."""
     from .api import RunResult
     from .execution import traced_call
-    from .recording import read_signals_file, read_spool, write_results
+    from .recording import SpoolFollower, read_signals_file, read_spool, write_results
 
     out_dir = Path(out_dir)
     work = out_dir / f".run-{os.getpid()}"
@@ -112,14 +119,25 @@ def run_supervised(system_path: Path, *, out_dir: Path, output_name: str, output
     trace_path, spool, signals_file, outcome_file = (work / "trace.f64", work / "rows.f64", work / "signals.json",
                                                       work / "outcome.json")
     trace_path.write_bytes(bytes(16))
-    if loaded is not None:
-        _write_layout(loaded, signals_file)
     output_path = out_dir / f"{output_name}.{output_format}"
+    layout = None if loaded is None else _write_layout(loaded, signals_file)
+    follows = layout is not None and output_format == "csv"  # this process writes the CSV from the spool
+    follower: Optional[SpoolFollower] = None
+
+    def follow() -> None:
+        """Append the rows the child finished (from when it has opened its spool, where it would have
+        created the results file itself)."""
+        nonlocal follower
+        if follower is None and spool.is_file():
+            follower = SpoolFollower(spool, output_path, layout)
+        if follower is not None:
+            follower.update()
+
     job = {"system": str(Path(system_path).resolve()), "system_file": system_file, "out_dir": str(out_dir.resolve()), "output_name": output_name,
            "output_format": output_format, "step": step, "stop_time": stop_time, "algorithm": algorithm,
            "overrides": list(overrides or []), "progress": sys.stdout.isatty() if progress is None else progress,
            "spool": str(spool.resolve()), "trace": str(trace_path.resolve()), "signals": str(signals_file.resolve()),
-           "outcome": str(outcome_file.resolve())}
+           "outcome": str(outcome_file.resolve()), "results_file": not follows}
     env = {"TMPDIR": str((work / "tmp").resolve())}
     received: list[str] = []
     child: Any = None
@@ -132,6 +150,9 @@ def run_supervised(system_path: Path, *, out_dir: Path, output_name: str, output
 
     previous = {s: signal.signal(s, forward) for s in (signal.SIGINT, signal.SIGTERM)}
     wall0 = time.perf_counter()
+    global _loaded_for_child
+    _loaded_for_child = loaded if loaded is not None and (loaded._tmpdir is not None or
+                                                          Path(system_path).suffix.lower() != ".ssp") else None
     try:
         # own session: a terminal's Ctrl-C reaches the supervisor only, which forwards it once
         child = start_child("orchestrator.supervisor:_child", job, stderr_path=work / "stderr.txt", env=env,
@@ -139,13 +160,17 @@ def run_supervised(system_path: Path, *, out_dir: Path, output_name: str, output
         for name in received[:1]:  # arrived while the child was being started (not forwarded yet)
             with contextlib.suppress(ProcessLookupError):
                 child.send_signal(getattr(signal, name))
+        if meanwhile is not None:
+            meanwhile()
         deadline = None
         while True:
             try:
-                rc = child.wait(timeout=0.2)
+                rc = child.wait(timeout=FOLLOW_SECONDS if follows else 0.2)
                 break
             except subprocess.TimeoutExpired:
                 pass
+            if follows:
+                follow()
             if received and deadline is None:
                 deadline = time.monotonic() + GRACE_SECONDS
             if deadline is not None and time.monotonic() > deadline:
@@ -177,7 +202,11 @@ def run_supervised(system_path: Path, *, out_dir: Path, output_name: str, output
             outcome = {"status": status, "stop_reason": "interrupted" if received else "error",
                        "steps": max(rows.shape[0] - 1, 0), "wall_s": wall, "fmu_time_s": 0.0, "log": [],
                        "algorithm": algorithm or "", "step_size": step or 0.0}
-        if (rc != 0 or not output_path.is_file()) and signals:  # the child could not complete the file
+        if follows:
+            follow()  # every row the child finished
+        if follower is not None:
+            follower.close()
+        elif (rc != 0 or not output_path.is_file()) and signals:  # the child could not complete the file
             write_results(output_path, rows, signals, output_format)
         cols = {s.name: (rows[:, j].astype(np.int64) if s.type == "Integer" else rows[:, j].astype(bool)
                          if s.type == "Boolean" else rows[:, j]) for j, s in enumerate(signals, start=1)}
@@ -192,16 +221,20 @@ def run_supervised(system_path: Path, *, out_dir: Path, output_name: str, output
                            strings=dict(outcome.get("strings", {})))
         return result, (received[0] if received else None)
     finally:
+        _loaded_for_child = None
         if child is not None and child.poll() is None:
             child.kill()
             child.wait()
+        if follower is not None:
+            follower.close()
         for s, h in previous.items():
             signal.signal(s, h)
         shutil.rmtree(work, ignore_errors=True)
 
 
-def _write_layout(system: Any, signals_file: Path) -> None:
-    """The master order and the recorded columns of ``system`` (what the spool's rows will hold)."""
+def _write_layout(system: Any, signals_file: Path) -> list:
+    """The master order and the recorded columns of ``system`` (what the spool's rows will hold); returns
+    the columns (:class:`~orchestrator.recording.Signal`)."""
     from .execution import Execution
     from .master import master_order
     from .model import resolve
@@ -209,7 +242,9 @@ def _write_layout(system: Any, signals_file: Path) -> None:
 
     order = master_order(list(system.components), system.order)
     signals_file.with_name("order.json").write_text(json.dumps(order))
-    write_signals_file(signals_file, Execution(resolve(system), order).signals)
+    signals = Execution(resolve(system), order).signals
+    write_signals_file(signals_file, signals)
+    return signals
 
 
 def _order(job: dict) -> list[str]:
@@ -219,6 +254,9 @@ def _order(job: dict) -> list[str]:
 
 
 # -- the child (orchestrator.child: a fork of the supervisor, else a fresh interpreter) --------------
+
+#: the open system of the run being started (inherited by a forked child, None in a fresh interpreter)
+_loaded_for_child: Any = None
 
 
 def _child(job: dict, early: Optional[list[int]] = None) -> int:
@@ -232,16 +270,19 @@ def _child(job: dict, early: Optional[list[int]] = None) -> int:
     trace = np.memmap(job["trace"], dtype=np.float64, mode="r+", shape=(2,))
     outcome_path = Path(job["outcome"])
     try:
-        system = api.load(job["system"], job.get("system_file"))
+        reused = _loaded_for_child  # (its extracted files belong to the supervisor, which removes them)
+        system = reused if reused is not None else api.load(job["system"], job.get("system_file"))
         _write_layout(system, Path(job["signals"]))  # known before anything runs
         order = json.loads(Path(job["signals"]).with_name("order.json").read_text())
         try:
             result = api.run(system, step=job["step"], stop_time=job["stop_time"], algorithm=job["algorithm"],
                              overrides=job["overrides"], out_dir=job["out_dir"], progress=job["progress"],
                              output_format=job["output_format"], output_name=job["output_name"],
-                             spool_path=job["spool"], trace=trace, stop=stop)
+                             spool_path=job["spool"], trace=trace, stop=stop,
+                             results_file=job.get("results_file", True))
         finally:
-            system.close()
+            if reused is None:
+                system.close()
     except api.OrchestratorError as e:
         outcome_path.write_text(json.dumps({"error": str(e)}))
         return 2
