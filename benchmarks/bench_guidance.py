@@ -4,6 +4,7 @@ Usage::
 
     python benchmarks/bench_guidance.py [--repeat 7] [--steps 500] [--fly] [--vehicle both] [--tree DIR]
     python benchmarks/bench_guidance.py --batch-cost [--repeat 7]
+    python benchmarks/bench_guidance.py --terminal-stages [--repeat 7]
 
 Re-plan: ``GuidanceComputer.plan`` (multi-start choice + optimiser, Appendix B) in both modes,
 ``paper`` (SIGNUM steps, Eq. B3) and ``scipy`` (L-BFGS-B), from representative states:
@@ -13,7 +14,9 @@ Re-plan: ``GuidanceComputer.plan`` (multi-start choice + optimiser, Appendix B) 
 - past V_1: ~6,500 ft/s and ~178,000 ft (the junction moves ahead of the vehicle);
 
 the later two re-plan warm-started from a profile planned at launch, as in flight. Each repeat
-re-plans a fresh copy of the same computer. Ordinary step: ``GuidanceComputer.step`` on the
+re-plans a fresh copy of the same computer. Terminal plan: ``GuidanceComputer.plan_terminal`` (the bounded
+scalar search over the terminal slope h*', once per mission at h*) from the ``terminal`` state, on a copy
+of a computer that planned at launch. Ordinary step: ``GuidanceComputer.step`` on the
 current profile with no re-plan (initial phase, Eq. 17; terminal phase, Eq. 17 + PD of Eq. 26),
 timed over ``--steps`` calls per repeat. The medians over ``--repeat`` repeats are printed, and for each
 re-plan the number of batches of solves (``payload._evaluate_many`` calls) and of profiles they evaluated.
@@ -148,6 +151,23 @@ def bench_replans(model: OnboardModel, settings: GuidanceSettings, pad: Navigati
     return rows
 
 
+def bench_terminal(model: OnboardModel, settings: GuidanceSettings, pad: Navigation, nav: Navigation,
+                   repeat: int) -> tuple:
+    """Median (wall, CPU) of ``GuidanceComputer.plan_terminal`` from ``nav``, its result and batches."""
+    base = GuidanceComputer(model, dataclasses.replace(settings, mode="paper"))
+    assert base.plan(pad, 0.0)
+    times, cpus, ok = [], [], True
+    for _ in range(repeat):
+        gc = copy.deepcopy(base)
+        t0, c0 = time.perf_counter(), time.process_time()
+        ok &= gc.plan_terminal(nav, hp_of(nav))
+        times.append(time.perf_counter() - t0)
+        cpus.append(time.process_time() - c0)
+    batches = count_solves(lambda: copy.deepcopy(base).plan_terminal(nav, hp_of(nav)))
+    return (median_ms(times), min(times) * 1e3, max(times) * 1e3, ok, gc.cmd.J_terminal, median_ms(cpus),
+            gc.cmd.hstar_p, len(batches), sum(batches))
+
+
 def count_solves(run) -> list[int]:
     """The sizes (profiles) of the batches of solves ``run()`` makes (payload._evaluate_many calls;
     untimed). An empty list for a tree without that function."""
@@ -222,6 +242,78 @@ def bench_batch_cost(model: OnboardModel, settings: GuidanceSettings, repeat: in
         print(f"  {k:2d} profiles {median_ms(times):7.2f} ms ({median_ms(times) / k:.2f} ms a profile)")
 
 
+def bench_terminal_stages(model: OnboardModel, settings: GuidanceSettings, nav: Navigation, repeat: int) -> None:
+    """Where the terminal plan's CPU time goes (payload.optimise_terminal_slope from ``nav``): the
+    quasi-steady solves of the coarse march, of the two refinement passes and the dynamic solve of
+    the gimbal penalty, the mass marches (Python recurrences along V), the rest; and each evaluation's
+    time in search order."""
+    names = ("coarse solves", "refinement solves", "dynamic solve", "mass marches", "evaluations")
+    totals: dict[str, list[float]] = {k: [] for k in names}
+    per_eval: list[list[float]] = []
+    calls: dict[str, int] = {}
+    # the mass marches: the refined ones and, where the tree has it apart, the coarse march's path
+    marches = [k for k in ("_march_mass", "_coarse_path") if hasattr(payload, k)]
+    saved = {k: getattr(payload, k) for k in ("solve_flat", "_coarse_march", "_evaluate_many", *marches)}
+    inside_coarse = [False]
+
+    def timed(name, fn, key=None):
+        def run(*args, **kwargs):
+            c0 = time.process_time()
+            out = fn(*args, **kwargs)
+            spent = time.process_time() - c0
+            stage = key(args, kwargs) if key else name
+            if stage:
+                totals[stage][-1] += spent
+                calls[stage] = calls.get(stage, 0) + 1
+            if name == "evaluations":
+                per_eval[-1].append(spent)
+            return out
+        return run
+
+    def coarse(*args, **kwargs):
+        inside_coarse[0] = True
+        try:
+            return saved["_coarse_march"](*args, **kwargs)
+        finally:
+            inside_coarse[0] = False
+
+    def solve_stage(args, kwargs):
+        if inside_coarse[0]:
+            return "coarse solves"
+        return "dynamic solve" if (len(args) > 6 and args[6] is not None) or kwargs.get("hpp") is not None \
+            else "refinement solves"
+
+    payload.solve_flat = timed("solve", saved["solve_flat"], solve_stage)
+    payload._coarse_march = coarse
+    for k in marches:
+        setattr(payload, k, timed("mass marches", saved[k]))
+    payload._evaluate_many = timed("evaluations", saved["_evaluate_many"])
+    args = ((nav.v_i, nav.h), nav.mass, model, settings.targets(), hp_of(nav))
+    try:
+        for _ in range(repeat):
+            for k in names:
+                totals[k].append(0.0)
+            per_eval.append([])
+            payload.optimise_terminal_slope(*args)
+    finally:
+        for k, fn in saved.items():
+            setattr(payload, k, fn)
+    n_eval = len(per_eval[0])
+    print(f"\nterminal plan (payload.optimise_terminal_slope), CPU (process_time), median of {repeat}: "
+          f"{n_eval} evaluations")
+    whole = median_ms(totals["evaluations"])
+    parts = 0.0
+    for k in names[:-1]:
+        parts += median_ms(totals[k])
+        print(f"  {k:18s} {median_ms(totals[k]):7.2f} ms a plan  {median_ms(totals[k]) / n_eval:6.3f} ms an evaluation "
+              f"({calls[k] // repeat} calls)")
+    print(f"  {'the rest':18s} {whole - parts:7.2f} ms a plan  {(whole - parts) / n_eval:6.3f} ms an evaluation")
+    print(f"  {'all evaluations':18s} {whole:7.2f} ms a plan  {whole / n_eval:6.3f} ms an evaluation")
+    print("  each evaluation, in search order (ms): "
+          + " ".join(f"{1e3 * statistics.median(col):.2f}" for col in zip(*per_eval)))
+    print(f"  (load average {' '.join(f'{x:.2f}' for x in os.getloadavg())})")
+
+
 def report(title: str, model: OnboardModel, params: VehicleParams, settings: GuidanceSettings,
            states: dict[str, Navigation] | None, args: argparse.Namespace) -> None:
     """Benchmark one vehicle: re-plans from ``states`` (None: from a fresh flight) and ordinary steps."""
@@ -238,6 +330,7 @@ def report(title: str, model: OnboardModel, params: VehicleParams, settings: Gui
         print(f"  {name:9s} t={nav.t:6.1f} s  V_i={nav.v_i / FT:7.0f} ft/s  h={nav.h / FT:8.0f} ft  "
               f"m={nav.mass / params.m0:5.3f} m0  h'={hp_of(nav):5.1f} s")
     replans = bench_replans(model, settings, pad, states, args.repeat)
+    terminal = bench_terminal(model, settings, pad, states["terminal"], args.repeat)
     steps = bench_steps(model, settings, pad, states, args.repeat, args.steps)
     print(f"\nre-plan (GuidanceComputer.plan), median of {args.repeat}:")
     print(f"  {'mode':6s} {'state':9s} {'median ms':>10s} {'min ms':>8s} {'max ms':>8s} {'CPU ms':>8s}  ok    "
@@ -245,6 +338,9 @@ def report(title: str, model: OnboardModel, params: VehicleParams, settings: Gui
     for (mode, name), (med, lo, hi, ok, j, cpu, h1, h1p, n_batch, n_prof) in replans.items():
         print(f"  {mode:6s} {name:9s} {med:10.1f} {lo:8.1f} {hi:8.1f} {cpu:8.1f}  {str(ok):5s} {h1:10.1f} {h1p:9.4f}  "
               f"{j:.6f} {n_batch:7d} {n_prof:8d}")
+    med, lo, hi, ok, j, cpu, hsp, n_batch, n_prof = terminal
+    print(f"  {'paper':6s} {'terminal':9s} {med:10.1f} {lo:8.1f} {hi:8.1f} {cpu:8.1f}  {str(ok):5s} {'':>10s} {hsp:9.4f}  "
+          f"{j:.6f} {n_batch:7d} {n_prof:8d}   (plan_terminal: h*' in the h_1p column)")
     print("  (batches: evaluate_many batches of solves in one re-plan; profiles: the profiles they evaluated)")
     print(f"  (wall: perf_counter; CPU: process_time, median; load average {' '.join(f'{x:.2f}' for x in os.getloadavg())})")
     print(f"\nordinary step (GuidanceComputer.step, no re-plan), {args.steps} steps x {args.repeat}:")
@@ -265,11 +361,16 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--tree", type=Path, help="time the fmus package of this checkout instead of this one's")
     ap.add_argument("--batch-cost", action="store_true",
                     help="only the cost of one batch of solves of 1-12 profiles (0ffa4e1 vehicle, launch profiles)")
+    ap.add_argument("--terminal-stages", action="store_true",
+                    help="only where the terminal plan's time goes (0ffa4e1 vehicle, the fixed terminal state)")
     args = ap.parse_args(argv)
     print(f"guidance of {Path(sys.modules[GuidanceComputer.__module__].__file__).resolve().parents[2]}")
     pinned = settings_0ffa4e1()
     if args.batch_cost:
         bench_batch_cost(onboard_model(VEHICLE_0FFA4E1, pinned), pinned, args.repeat)
+        return 0
+    if args.terminal_stages:
+        bench_terminal_stages(onboard_model(VEHICLE_0FFA4E1, pinned), pinned, FIXED_STATES["terminal"], args.repeat)
         return 0
     if args.vehicle in ("0ffa4e1", "both"):
         report("vehicle 0ffa4e1 (VEHICLE_0FFA4E1, settings_0ffa4e1)", onboard_model(VEHICLE_0FFA4E1, pinned),
