@@ -135,9 +135,20 @@ def make(out: Path) -> Path:
     return path
 
 
+def _shown(path: Optional[str]) -> Optional[str]:
+    """A file path as the report shows it: relative to the working folder when inside it (the default
+    dispersion file is found by an absolute path, which would name this machine's checkout)."""
+    if not path:
+        return path
+    try:
+        return Path(path).resolve().relative_to(Path.cwd().resolve()).as_posix()
+    except ValueError:
+        return path
+
+
 def markdown(s: dict[str, Any], meta: dict[str, Any], figs: dict[str, str], inputs: list[str]) -> str:
     lines = [f"# Monte Carlo campaign: {meta.get('system')}", "",
-             f"Command: `{meta.get('command')}`; seed {meta.get('seed')}, dispersions `{meta.get('dispersions')}`.", ""]
+             f"Command: `{meta.get('command')}`; seed {meta.get('seed')}, dispersions `{_shown(meta.get('dispersions'))}`.", ""]
     if meta.get("blind_guidance"):
         lines += [f"The guidance of this system has no parameter for: {', '.join(meta['blind_guidance'])} "
                   "(it flies with the nominal value).", ""]

@@ -106,3 +106,14 @@ def test_session_reuse_is_bit_identical_to_fresh_runs(built: Path, name: str):
         assert a.signals.keys() == b.signals.keys()
         assert all(a.signals[k].dtype == b.signals[k].dtype and np.array_equal(a.signals[k], b.signals[k])
                    for k in a.signals)
+
+
+def test_report_names_the_dispersion_file_relative_to_the_working_folder(tmp_path: Path, monkeypatch):
+    from boostsim.montecarlo.report import _shown
+
+    (tmp_path / "ssp").mkdir()
+    inside = tmp_path / "ssp" / "dispersions.toml"
+    monkeypatch.chdir(tmp_path)
+    assert _shown(str(inside)) == "ssp/dispersions.toml"  # not this machine's absolute checkout path
+    outside = tmp_path.parent / "elsewhere.toml"
+    assert _shown(str(outside)) == str(outside)
