@@ -2,7 +2,7 @@
 
 * a campaign on a real LocalCluster of 2 worker processes gives the same table, byte for byte,
   as 1 worker, as an external cluster started with `dask scheduler` / `dask worker`, and as an
-  interrupted (Ctrl-C) and resumed campaign;
+  interrupted (Ctrl-C, SIGTERM) and resumed campaign (12 runs, so that the signal lands mid-campaign also under load);
 * a worker killed mid-campaign: its run is recorded `crashed`, the campaign completes;
 * malformed dispersion files and a mismatched --resume: exit 2, one line naming the entry.
 """
@@ -89,12 +89,26 @@ def test_one_worker_gives_the_same_table(c_ssp: Path, reference: Path, tmp_path:
     assert (tmp_path / "one" / "runs.csv").read_bytes() == (reference / "runs.csv").read_bytes()
 
 
+#: runs of the interrupted campaign: enough that the signal, sent once the first run is in the table,
+#: lands before the last one has flown also on a loaded machine (~0.25 s a run with GuidanceC)
+STOPPED_RUNS = 12
+
+
+@pytest.fixture(scope="module")
+def stopped_reference(c_ssp: Path, tmp_path_factory) -> Path:
+    """The uninterrupted campaign of STOPPED_RUNS runs (2 workers)."""
+    out = tmp_path_factory.mktemp("mc") / "uninterrupted"
+    p = mc(str(c_ssp), "--runs", str(STOPPED_RUNS), "--seed", str(SEED), "--workers", "2", "--out", str(out))
+    assert p.returncode == 0, p.stderr
+    return out
+
+
 @pytest.mark.parametrize("sig, code", [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
-def test_interrupted_then_resumed(c_ssp: Path, reference: Path, tmp_path: Path, sig: int, code: int):
+def test_interrupted_then_resumed(c_ssp: Path, stopped_reference: Path, tmp_path: Path, sig: int, code: int):
     """Ctrl-C or SIGTERM mid-campaign: 130/143, the finished runs kept and the report written; --resume
     completes the same table."""
     out = tmp_path / "stopped"
-    args = (str(c_ssp), "--runs", str(RUNS), "--seed", str(SEED), "--workers", "1", "--out", str(out))
+    args = (str(c_ssp), "--runs", str(STOPPED_RUNS), "--seed", str(SEED), "--workers", "1", "--out", str(out))
     proc = start_mc(*args)
     wait_rows(out / "runs.csv", 1, proc)
     proc.send_signal(sig)
@@ -102,11 +116,11 @@ def test_interrupted_then_resumed(c_ssp: Path, reference: Path, tmp_path: Path, 
     assert proc.returncode == code, err
     assert f"interrupted by {signal.Signals(sig).name}: continue with --resume --out {out}" in err
     assert "Traceback" not in err and (out / "mc_report.md").is_file()
-    assert 1 <= len(read(out / "runs.csv")) < RUNS
+    assert 1 <= len(read(out / "runs.csv")) < STOPPED_RUNS
     again = mc(*args, "--resume")
     assert again.returncode == 0, again.stderr
-    assert (out / "runs.csv").read_bytes() == (reference / "runs.csv").read_bytes()
-    assert len(read(out / "timing.csv")) == RUNS
+    assert (out / "runs.csv").read_bytes() == (stopped_reference / "runs.csv").read_bytes()
+    assert len(read(out / "timing.csv")) == STOPPED_RUNS
 
 
 def _free_port() -> int:
