@@ -28,9 +28,9 @@ from fmpy import extract, read_model_description
 from fmpy.fmi2 import FMU2Slave
 
 
-def bench(path: str, steps: int, step: float, repeat: int, sets: dict[str, float],
-          gets: list[str]) -> list[tuple[float, float]]:
-    """(wall, CPU) seconds per communication step for each repeat."""
+def _prepared(path: str, sets: dict[str, float], gets: list[str]):
+    """The model description, its variables by name, the value references read each step and the
+    extracted folder (names checked)."""
     md = read_model_description(path)
     variables = {v.name: v for v in md.modelVariables}
     unknown = [n for n in list(sets) + gets if n not in variables]
@@ -38,18 +38,30 @@ def bench(path: str, steps: int, step: float, repeat: int, sets: dict[str, float
         raise SystemExit(f"unknown variables: {unknown}")
     get_vrs = [variables[n].valueReference for n in gets] or [
         v.valueReference for v in md.modelVariables if v.causality == "output" and v.type == "Real"]
-    unzipped = extract(path)
+    return md, variables, get_vrs, extract(path)
+
+
+def _initialised(md, variables, unzipped: str, name: str, sets: dict[str, float]) -> FMU2Slave:
+    """A fresh instance, initialised with its start values and ``sets``."""
+    slave = FMU2Slave(guid=md.guid, unzipDirectory=unzipped, instanceName=name,
+                      modelIdentifier=md.coSimulation.modelIdentifier)
+    slave.instantiate()
+    slave.setupExperiment(startTime=0.0)
+    for var, value in sets.items():
+        slave.setReal([variables[var].valueReference], [value])
+    slave.enterInitializationMode()
+    slave.exitInitializationMode()
+    return slave
+
+
+def bench(path: str, steps: int, step: float, repeat: int, sets: dict[str, float],
+          gets: list[str]) -> list[tuple[float, float]]:
+    """(wall, CPU) seconds per communication step for each repeat."""
+    md, variables, get_vrs, unzipped = _prepared(path, sets, gets)
     timings = []
     try:
         for r in range(repeat):
-            slave = FMU2Slave(guid=md.guid, unzipDirectory=unzipped, instanceName=f"bench{r}",
-                              modelIdentifier=md.coSimulation.modelIdentifier)
-            slave.instantiate()
-            slave.setupExperiment(startTime=0.0)
-            for name, value in sets.items():
-                slave.setReal([variables[name].valueReference], [value])
-            slave.enterInitializationMode()
-            slave.exitInitializationMode()
+            slave = _initialised(md, variables, unzipped, f"bench{r}", sets)
             t = 0.0
             start, cpu = time.perf_counter(), time.process_time()
             for k in range(steps):
@@ -67,22 +79,11 @@ def bench(path: str, steps: int, step: float, repeat: int, sets: dict[str, float
 def bench_raw(path: str, steps: int, step: float, repeat: int, sets: dict[str, float],
               gets: list[str]) -> tuple[float, float]:
     """Median CPU seconds of one raw ``fmi2DoStep`` and of one raw ``fmi2GetReal`` (see ``--raw``)."""
-    md = read_model_description(path)
-    variables = {v.name: v for v in md.modelVariables}
-    vrs = [variables[n].valueReference for n in gets] or [
-        v.valueReference for v in md.modelVariables if v.causality == "output" and v.type == "Real"]
-    unzipped = extract(path)
+    md, variables, vrs, unzipped = _prepared(path, sets, gets)
     do_steps, gets_ = [], []
     try:
         for r in range(repeat):
-            slave = FMU2Slave(guid=md.guid, unzipDirectory=unzipped, instanceName=f"raw{r}",
-                              modelIdentifier=md.coSimulation.modelIdentifier)
-            slave.instantiate()
-            slave.setupExperiment(startTime=0.0)
-            for name, value in sets.items():
-                slave.setReal([variables[name].valueReference], [value])
-            slave.enterInitializationMode()
-            slave.exitInitializationMode()
+            slave = _initialised(md, variables, unzipped, f"raw{r}", sets)
             do_step, get_real, c = slave._functions["fmi2DoStep"], slave._functions["fmi2GetReal"], slave.component
             vr, values = (ctypes.c_uint * len(vrs))(*vrs), (ctypes.c_double * len(vrs))()
             t, t_step, t_get = 0.0, 0.0, 0.0
@@ -115,7 +116,10 @@ def main(argv: list[str] | None = None) -> int:
     sets = {}
     for item in args.set:
         name, _, value = item.partition("=")
-        sets[name] = float(value)
+        try:
+            sets[name] = float(value)
+        except ValueError:
+            parser.error(f"--set {item}: expected NAME=VALUE with a number")
     timings = bench(args.fmu, args.steps, args.step, args.repeat, sets, args.get)
     for r, (wall, cpu) in enumerate(timings):
         print(f"repeat {r}: {wall * 1e6:.1f} us/step wall, {cpu * 1e6:.1f} us/step CPU")
