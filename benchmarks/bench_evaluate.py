@@ -42,19 +42,8 @@ import time
 from pathlib import Path
 
 
-def _tree() -> Path:
-    for k, arg in enumerate(sys.argv):
-        if arg == "--tree" and k + 1 < len(sys.argv):
-            return Path(sys.argv[k + 1]).resolve()
-        if arg.startswith("--tree="):
-            return Path(arg.split("=", 1)[1]).resolve()
-    return Path(__file__).resolve().parents[1]
-
-
-sys.path.insert(0, str(_tree()))
-sys.path.insert(1, str(Path(__file__).resolve().parent))
-
-import bench_guidance as bg  # noqa: E402
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+import bench_guidance as bg  # noqa: E402  (puts the --tree checkout, or this one, first on sys.path)
 from fmus.guidance import payload  # noqa: E402
 from fmus.guidance.computer import GuidanceComputer, GuidanceSettings  # noqa: E402
 from fmus.vehicle.dynamics import Vehicle, VehicleParams  # noqa: E402
