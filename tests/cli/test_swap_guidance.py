@@ -22,6 +22,7 @@ import importlib.util
 import json
 import zipfile
 from pathlib import Path
+from typing import Callable
 
 import pytest
 from lxml import etree
@@ -233,35 +234,43 @@ def test_cli_summary_of_the_variant_is_orbit(build_dir: Path, tmp_path: Path):
 
 
 # -- a guidance FMU that breaks the contract ---------------------------------------------------------
-def without_output(fmu: Path, signal: str, out: Path) -> Path:
-    """A copy of ``fmu`` whose modelDescription lacks the variable ``signal`` (ModelStructure renumbered).
-
-    Stands for a flight-software FMU exported without that output; the binary is unchanged (the
-    other variables keep their value references)."""
+def with_model_description(fmu: Path, edit: Callable[[etree._Element], None], out: Path) -> Path:
+    """A copy of ``fmu`` at ``out`` whose modelDescription.xml ``edit`` changed in place (binary unchanged)."""
     with zipfile.ZipFile(fmu) as zf:
         files = {i.filename: zf.read(i) for i in zf.infolist()}
     root = etree.fromstring(files["modelDescription.xml"])
-    mv = root.find("ModelVariables")
-    variables = list(mv.iter("ScalarVariable"))
-    before = [v.get("name") for v in variables]  # index i+1 -> name
-    mv.remove(variables[before.index(signal)])
-    after = [n for n in before if n != signal]
-    renumber = lambda i: str(after.index(before[int(i) - 1]) + 1)  # noqa: E731
-    for section in root.find("ModelStructure"):  # Outputs, Derivatives, InitialUnknowns
-        for u in list(section):
-            if before[int(u.get("index")) - 1] == signal:
-                section.remove(u)
-                continue
-            u.set("index", renumber(u.get("index")))
-            deps = [d for d in u.get("dependencies", "").split() if before[int(d) - 1] != signal]
-            if u.get("dependencies") is not None:
-                u.set("dependencies", " ".join(renumber(d) for d in deps))
+    edit(root)
     files["modelDescription.xml"] = etree.tostring(root, xml_declaration=True, encoding="UTF-8")
     out.parent.mkdir(parents=True, exist_ok=True)
     with zipfile.ZipFile(out, "w", zipfile.ZIP_DEFLATED) as zf:
         for name, data in files.items():
             zf.writestr(name, data)
     return out
+
+
+def without_output(fmu: Path, signal: str, out: Path) -> Path:
+    """A copy of ``fmu`` whose modelDescription lacks the variable ``signal`` (ModelStructure renumbered).
+
+    Stands for a flight-software FMU exported without that output; the binary is unchanged (the
+    other variables keep their value references)."""
+    def remove(root: etree._Element) -> None:
+        mv = root.find("ModelVariables")
+        variables = list(mv.iter("ScalarVariable"))
+        before = [v.get("name") for v in variables]  # index i+1 -> name
+        mv.remove(variables[before.index(signal)])
+        after = [n for n in before if n != signal]
+        renumber = lambda i: str(after.index(before[int(i) - 1]) + 1)  # noqa: E731
+        for section in root.find("ModelStructure"):  # Outputs, Derivatives, InitialUnknowns
+            for u in list(section):
+                if before[int(u.get("index")) - 1] == signal:
+                    section.remove(u)
+                    continue
+                u.set("index", renumber(u.get("index")))
+                deps = [d for d in u.get("dependencies", "").split() if before[int(d) - 1] != signal]
+                if u.get("dependencies") is not None:
+                    u.set("dependencies", " ".join(renumber(d) for d in deps))
+
+    return with_model_description(fmu, remove, out)
 
 
 @pytest.mark.parametrize("signal", FMI_OUTPUTS_REQUIRED)
@@ -293,17 +302,11 @@ def test_guidance_without_a_required_output_is_rejected_at_load(build_dir: Path,
 
 def with_renamed_variable(fmu: Path, old: str, new: str, out: Path) -> Path:
     """A copy of ``fmu`` whose variable ``old`` is called ``new`` (a tool with its own naming)."""
-    with zipfile.ZipFile(fmu) as zf:
-        files = {i.filename: zf.read(i) for i in zf.infolist()}
-    root = etree.fromstring(files["modelDescription.xml"])
-    (var,) = [v for v in root.iter("ScalarVariable") if v.get("name") == old]
-    var.set("name", new)
-    files["modelDescription.xml"] = etree.tostring(root, xml_declaration=True, encoding="UTF-8")
-    out.parent.mkdir(parents=True, exist_ok=True)
-    with zipfile.ZipFile(out, "w", zipfile.ZIP_DEFLATED) as zf:
-        for name, data in files.items():
-            zf.writestr(name, data)
-    return out
+    def rename(root: etree._Element) -> None:
+        (var,) = [v for v in root.iter("ScalarVariable") if v.get("name") == old]
+        var.set("name", new)
+
+    return with_model_description(fmu, rename, out)
 
 
 def test_other_names_are_mapped_in_the_ssd(build_dir: Path, tmp_path: Path):
