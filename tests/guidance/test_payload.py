@@ -76,6 +76,14 @@ def test_q_max_respected_between_a_and_b(model: OnboardModel) -> None:
     assert np.all(ev.q <= tg.q_max * (1 + 1e-9))
 
 
+def frozen_mass_gradient(model: OnboardModel, tg, ev, h1: float, h1p: float) -> tuple[float, float]:
+    """dJ/dh_1 and dJ/dh_1' by central differences of the frozen-mass J (100 ft, 0.1 s)."""
+    start = pad_start(model)
+    d1, d2 = 100.0 * FT, 0.1
+    f = lambda a, b: frozen_mass_J(model, payload.build_profile(start, tg, a, b), ev)[0]  # noqa: E731
+    return (f(h1 + d1, h1p) - f(h1 - d1, h1p)) / (2 * d1), (f(h1, h1p + d2) - f(h1, h1p - d2)) / (2 * d2)
+
+
 @pytest.mark.parametrize("h1_ft,h1p", GRADIENT_POINTS)
 def test_b4_sensitivities_equal_frozen_mass_finite_differences(model: OnboardModel, h1_ft, h1p) -> None:
     """Eq. (B4) is the derivative of J with the mass profile m(V) frozen and the segment AB
@@ -86,11 +94,7 @@ def test_b4_sensitivities_equal_frozen_mass_finite_differences(model: OnboardMod
     _, vdot_exact = frozen_mass_J(model, prof, ev)
     exact = dataclasses.replace(ev, vdot=np.where(ev.on_boundary, ev.vdot, vdot_exact))
     g1, g2 = payload.sensitivities(prof, model, exact)
-    start = pad_start(model)
-    d1, d2 = 100.0 * FT, 0.1
-    f = lambda a, b: frozen_mass_J(model, payload.build_profile(start, tg, a, b), ev)[0]  # noqa: E731
-    fd1 = (f(h1_ft * FT + d1, h1p) - f(h1_ft * FT - d1, h1p)) / (2 * d1)
-    fd2 = (f(h1_ft * FT, h1p + d2) - f(h1_ft * FT, h1p - d2)) / (2 * d2)
+    fd1, fd2 = frozen_mass_gradient(model, tg, ev, h1_ft * FT, h1p)
     assert g1 == pytest.approx(fd1, rel=0.02)
     assert g2 == pytest.approx(fd2, rel=0.02)
 
@@ -106,11 +110,7 @@ def test_b4_sensitivities_as_used_by_the_optimiser(model: OnboardModel, h1_ft, h
     strict check of the formula is the test above."""
     prof, ev, tg = baseline_evaluation(model, h1_ft * FT, h1p)
     g1, g2 = payload.sensitivities(prof, model, ev)
-    start = pad_start(model)
-    d1, d2 = 100.0 * FT, 0.1
-    f = lambda a, b: frozen_mass_J(model, payload.build_profile(start, tg, a, b), ev)[0]  # noqa: E731
-    fd1 = (f(h1_ft * FT + d1, h1p) - f(h1_ft * FT - d1, h1p)) / (2 * d1)
-    fd2 = (f(h1_ft * FT, h1p + d2) - f(h1_ft * FT, h1p - d2)) / (2 * d2)
+    fd1, fd2 = frozen_mass_gradient(model, tg, ev, h1_ft * FT, h1p)
     for got, ref in ((g1, fd1), (g2, fd2)):
         assert np.sign(got) == np.sign(ref)
         assert got == pytest.approx(ref, rel=0.4)
