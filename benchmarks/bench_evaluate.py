@@ -122,6 +122,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--scaling", action="store_true", help="also time batches of 1, 2, 3, 5, 9 new profiles")
     ap.add_argument("--batches", type=Path, help="replay the batches pickled in this file (written if missing)")
     args = ap.parse_args(argv)
+    if args.compare is not None and not args.compare.is_file():
+        ap.error(f"--compare {args.compare}: no such file (write one with --dump)")
     if args.vehicle == "defaults":
         params, settings = VehicleParams(), GuidanceSettings()
         model = bg.onboard_model(params, settings)

@@ -50,12 +50,17 @@ from pathlib import Path
 
 def _tree() -> Path:
     """The checkout whose fmus package is timed: ``--tree DIR`` (read before the imports) or this one."""
+    tree = Path(__file__).resolve().parents[1]
     for k, arg in enumerate(sys.argv):
         if arg == "--tree" and k + 1 < len(sys.argv):
-            return Path(sys.argv[k + 1]).resolve()
-        if arg.startswith("--tree="):
-            return Path(arg.split("=", 1)[1]).resolve()
-    return Path(__file__).resolve().parents[1]
+            tree = Path(sys.argv[k + 1]).resolve()
+        elif arg.startswith("--tree="):
+            tree = Path(arg.split("=", 1)[1]).resolve()
+    if not (tree / "fmus" / "guidance" / "computer.py").is_file():  # else the installed package would be timed
+        print(f"{Path(sys.argv[0]).name}: error: --tree {tree}: not a checkout of this project (no "
+              "fmus/guidance/computer.py)", file=sys.stderr)
+        raise SystemExit(2)
+    return tree
 
 
 sys.path.insert(0, str(_tree()))

@@ -234,6 +234,12 @@ def main(argv: list[str] | None = None) -> int:
         if not ssp.exists():
             print(f"error: {ssp} not found (run `boostsim build` first)", file=sys.stderr)
             return 2
+        if args.baseline is not None:
+            for needed in (args.baseline / ".venv" / "bin" / "boostsim", args.baseline / "build" / ssp.name):
+                if not needed.exists():
+                    print(f"error: --baseline {args.baseline}: {needed} not found (a checkout with its own .venv "
+                          "and `boostsim build` done)", file=sys.stderr)
+                    return 2
     print(f"load average before: {load_average()} ({os.cpu_count()} CPUs); python {sys.version.split()[0]}; "
           f"{args.repeat} repeats, medians; PYTHONDONTWRITEBYTECODE={os.environ.get('PYTHONDONTWRITEBYTECODE', 'unset')}")
     su_wall, su_cpu = startup(args.repeat)

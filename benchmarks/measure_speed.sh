@@ -11,6 +11,18 @@ set -u
 unset PYTHONDONTWRITEBYTECODE
 H=$(cd "$(dirname "$0")/.." && pwd)
 load() { cut -d' ' -f1-3 /proc/loadavg; }
+for R in "$@"; do
+  for needed in "$R/.venv/bin/python" "$R/.venv/bin/boostsim" "$R/build/Vehicle.fmu" "$R/build/BoostAscent.ssp"; do
+    if [ ! -e "$needed" ]; then
+      echo "measure_speed.sh: error: baseline tree $R: $needed not found (a checkout with its own .venv and \`boostsim build\` done)" >&2
+      exit 2
+    fi
+  done
+done
+if [ ! -e "$H/out/build-mc/BoostAscent.ssp" ]; then
+  echo "measure_speed.sh: error: $H/out/build-mc/BoostAscent.ssp not found (run \`boostsim build --out out/build-mc\`)" >&2
+  exit 2
+fi
 echo "== start $(date -u +%H:%M:%S) load $(load) HEAD=$(git -C "$H" rev-parse --short HEAD)"
 for R in "$@" "$H"; do
   echo "== bench_fmu_step $R $(date -u +%H:%M:%S) load $(load)"
