@@ -151,8 +151,10 @@ def bench_replans(model: OnboardModel, settings: GuidanceSettings, pad: Navigati
                 times.append(time.perf_counter() - t0)
                 cpus.append(time.process_time() - c0)
             batches = count_solves(lambda: copy.deepcopy(base).plan(nav, hp_of(nav) if name != "launch" else 0.0))
+            # what the optimisers maximise (J less the feasibility penalty), untimed; NaN for a plan not taken
+            cost = payload.evaluate(gc.profile, model, nav.mass, gc.settings.targets()).cost if ok else math.nan
             rows[(mode, name)] = (median_ms(times), min(times) * 1e3, max(times) * 1e3, ok, gc.cmd.J_predicted,
-                                  median_ms(cpus), gc.cmd.h1, gc.cmd.h1p, len(batches), sum(batches))
+                                  median_ms(cpus), gc.cmd.h1, gc.cmd.h1p, len(batches), sum(batches), cost)
     return rows
 
 
@@ -339,14 +341,15 @@ def report(title: str, model: OnboardModel, params: VehicleParams, settings: Gui
     steps = bench_steps(model, settings, pad, states, args.repeat, args.steps)
     print(f"\nre-plan (GuidanceComputer.plan), median of {args.repeat}:")
     print(f"  {'mode':6s} {'state':9s} {'median ms':>10s} {'min ms':>8s} {'max ms':>8s} {'CPU ms':>8s}  ok    "
-          f"{'h_1 m':>10s} {'h_1p s':>9s}  {'J':8s} {'batches':>7s} {'profiles':>8s}")
-    for (mode, name), (med, lo, hi, ok, j, cpu, h1, h1p, n_batch, n_prof) in replans.items():
+          f"{'h_1 m':>10s} {'h_1p s':>9s}  {'J':9s} {'batches':>7s} {'profiles':>8s}  {'cost':9s}")
+    for (mode, name), (med, lo, hi, ok, j, cpu, h1, h1p, n_batch, n_prof, cost) in replans.items():
         print(f"  {mode:6s} {name:9s} {med:10.1f} {lo:8.1f} {hi:8.1f} {cpu:8.1f}  {str(ok):5s} {h1:10.1f} {h1p:9.4f}  "
-              f"{j:.6f} {n_batch:7d} {n_prof:8d}")
+              f"{j:.7f} {n_batch:7d} {n_prof:8d}  {cost:.7f}")
     med, lo, hi, ok, j, cpu, hsp, n_batch, n_prof = terminal
     print(f"  {'paper':6s} {'terminal':9s} {med:10.1f} {lo:8.1f} {hi:8.1f} {cpu:8.1f}  {str(ok):5s} {'':>10s} {hsp:9.4f}  "
           f"{j:.6f} {n_batch:7d} {n_prof:8d}   (plan_terminal: h*' in the h_1p column)")
-    print("  (batches: evaluate_many batches of solves in one re-plan; profiles: the profiles they evaluated)")
+    print("  (batches: evaluate_many batches of solves in one re-plan; profiles: the profiles they evaluated;\n"
+          "   cost: J less the feasibility penalty of the plan's profile, what the optimisers maximise)")
     print(f"  (wall: perf_counter; CPU: process_time, median; load average {' '.join(f'{x:.2f}' for x in os.getloadavg())})")
     print(f"\nordinary step (GuidanceComputer.step, no re-plan), {args.steps} steps x {args.repeat}:")
     print(f"  {'phase':24s} {'median ms':>10s} {'min ms':>8s} {'max ms':>8s}")

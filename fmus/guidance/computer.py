@@ -178,8 +178,15 @@ class GuidanceComputer:
         targets = s.targets()
         self._last_plan_t = nav.t  # also after a failure: retry no sooner than replan_interval
         candidates = [(s.h1_guess, s.h1p_guess), (0.5 * (start[1] + s.h1_max), start[2])]
-        if self.profile is not None:
+        if self.profile is None:  # the first plan: the chord junction first (the launch optimum lies near it)
+            candidates.insert(0, payload.chord_junction(start, targets))
+        else:
             candidates.insert(0, (self.cmd.h1, self.cmd.h1p))
+            v_junction = payload.junction_velocity(start[0], targets)
+            if v_junction != self.profile.knots[1]:
+                # the junction moved ahead: the profile being flown, continued to the new junction (the
+                # last optimum's (h_1, h_1') would be clipped to h_0 there), is the likeliest start
+                candidates.insert(0, (float(self.profile.h(v_junction)), float(self.profile.dh(v_junction))))
         try:
             replan = payload.Replan()  # shared by the start choice and the optimiser
             h1_0, h1p_0 = payload.best_start(start, nav.mass, self.model, targets, candidates, replan,

@@ -518,6 +518,17 @@ def h1_bounds(start: Start, targets: Targets) -> tuple[float, float]:
     return start[1], max(targets.h1_max, start[1])
 
 
+def chord_junction(start: Start, targets: Targets) -> tuple[float, float]:
+    """A start candidate: the junction on its altitude bound, with the slope of the mean of the chords
+    from the start to it and from it to the target (the three-point tangent of a cubic Hermite spline
+    through the three points). The launch optimum of both bench vehicles lies on that bound (L-BFGS-B
+    ends there), which SIGNUM's diagonal walk from the paper's guess does not reach."""
+    v0, h0, _ = start
+    v1 = junction_velocity(v0, targets)
+    h1 = h1_bounds(start, targets)[1]
+    return h1, 0.5 * ((h1 - h0) / (v1 - v0) + (targets.hf - h1) / (targets.vf - v1))
+
+
 def _clip(start: Start, targets: Targets, h1: float, h1p: float) -> tuple[float, float]:
     lo, hi = h1_bounds(start, targets)
     return min(max(h1, lo), hi), max(h1p, 0.0)  # h_1' >= 0 (Application)
@@ -631,6 +642,8 @@ def optimise_scipy(start: Start, m_start: float, model: OnboardModel, targets: T
     :data:`LBFGSB_DIFFERENCE_STEP` in the scaled variables, reversed at a bound), computed
     here so that the cost and its two differences are one batch of solves: the same points
     and values as scipy's differences, so the same iterates (tests), in a third of the batches.
+    The cost is in units of the SIGNUM tolerance; it stops when an iteration gains less than
+    :data:`LBFGSB_FTOL` of it (about a tenth of the tolerance), or at the evaluation budget.
     """
     try:
         from scipy import optimize
@@ -648,11 +661,12 @@ def optimise_scipy(start: Start, m_start: float, model: OnboardModel, targets: T
         params = [(float(p[0] * scale[0]), float(p[1] * scale[1])) for p in points]
         evs = evaluate_many([build_profile(start, targets, a, b) for a, b in params], model, m_start, targets, replan)
         cache.update(zip(params, evs))
-        return [-ev.cost for ev in evs]
+        return [-ev.cost / targets.tolerance for ev in evs]  # in units of the tolerance (LBFGSB_FTOL)
 
     x0 = np.array(_clip(start, targets, h1, h1p)) / scale
     x0 = np.array([min(max(x0[i], bounds[i][0]), bounds[i][1]) for i in range(2)])
-    res = lbfgsb_minimise(costs, x0, bounds, optimize, maxiter=min(targets.max_iterations, 15))
+    res = lbfgsb_minimise(costs, x0, bounds, optimize, maxiter=min(targets.max_iterations, 15),
+                          ftol=LBFGSB_FTOL, gtol=LBFGSB_GTOL)
     a, b = float(res.x[0] * scale[0]), float(res.x[1] * scale[1])
     prof = build_profile(start, targets, a, b)
     ev = cache.get((a, b)) or evaluate(prof, model, m_start, targets, replan)
@@ -664,13 +678,23 @@ LBFGSB_DIFFERENCE_STEP = 1e-3
 #: L-BFGS-B's budget of cost-and-gradient evaluations: 15, i.e. the 45 function evaluations it was
 #: given when scipy made the differences itself (it counts each of them)
 LBFGSB_MAX_EVALUATIONS = 15
+#: L-BFGS-B minimises -cost / Targets.tolerance: its first step (the bounded negative gradient, scaled
+#: variables) is then of the order of the distance to the optimum, not 1e-4 of it (with the cost itself,
+#: a first iteration that gains nothing would stop any tolerance test), and it stops when an iteration
+#: gains less than this fraction of the cost (scipy's ftol test is relative to max(|f|, 1), and |f| is
+#: ~500-1000 tolerances): about 1e-5 in cost, a tenth of the SIGNUM tolerance (docs/replan-search.md)
+LBFGSB_FTOL = 1e-4
+#: its bound on the projected gradient (scaled variables): below the differences' noise, i.e. never the stop
+LBFGSB_GTOL = 1e-7
 
 
-def lbfgsb_minimise(costs, x0: np.ndarray, bounds: list[tuple[float, float]], optimize, maxiter: int):
+def lbfgsb_minimise(costs, x0: np.ndarray, bounds: list[tuple[float, float]], optimize, maxiter: int, *,
+                    ftol: float, gtol: float):
     """scipy's L-BFGS-B on the cost ``costs`` gives for a list of points, its gradient by 2-point
     forward differences that ``costs`` gets together with the point (one batch): what
     ``optimize.minimize(..., jac=None)`` with ``eps`` = :data:`LBFGSB_DIFFERENCE_STEP` and
-    3 x :data:`LBFGSB_MAX_EVALUATIONS` function evaluations computes, one call per point."""
+    3 x :data:`LBFGSB_MAX_EVALUATIONS` function evaluations computes, one call per point. ``ftol``,
+    ``gtol``: scipy's stop tolerances (optimise_scipy's: :data:`LBFGSB_FTOL`, :data:`LBFGSB_GTOL`)."""
     lower, upper = np.array([b[0] for b in bounds]), np.array([b[1] for b in bounds])
 
     def cost_and_gradient(x):
@@ -684,7 +708,7 @@ def lbfgsb_minimise(costs, x0: np.ndarray, bounds: list[tuple[float, float]], op
         return f0, np.array([(fi - f0) / ((x[i] + steps[i]) - x[i]) for i, fi in enumerate(f)])
 
     return optimize.minimize(cost_and_gradient, x0, jac=True, method="L-BFGS-B", bounds=bounds,
-                             options={"maxiter": maxiter, "maxfun": LBFGSB_MAX_EVALUATIONS, "ftol": 1e-9, "gtol": 1e-7})
+                             options={"maxiter": maxiter, "maxfun": LBFGSB_MAX_EVALUATIONS, "ftol": ftol, "gtol": gtol})
 
 
 def lbfgsb_forward_steps(x: np.ndarray, step: float, lower: np.ndarray, upper: np.ndarray) -> np.ndarray:

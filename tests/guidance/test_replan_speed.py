@@ -195,12 +195,14 @@ def _bowl(x: np.ndarray) -> float:
     return float((x[0] - 7.0) ** 2 + 3.0 * np.sin(0.3 * x[1]) + 0.01 * (x[1] - 30.0) ** 2)
 
 
+@pytest.mark.parametrize("ftol", [1e-9, payload.LBFGSB_FTOL])
 @pytest.mark.parametrize("x0", [(5.0, 0.0), (6.096, 28.0), (1.0, 100.0)])
-def test_batched_lbfgsb_takes_scipys_own_steps(x0) -> None:
+def test_batched_lbfgsb_takes_scipys_own_steps(x0, ftol) -> None:
     """L-BFGS-B with the cost and its forward differences from one batch (payload.lbfgsb_minimise)
     visits exactly the points, and ends at exactly the point, of scipy's L-BFGS-B making the
     differences itself (jac=None, eps and the 3x evaluation budget), on a deterministic cost;
-    a start on a bound (differences reversed) included."""
+    a start on a bound (differences reversed) included; with the budget as the stop (ftol 1e-9) and with
+    optimise_scipy's tolerance stop."""
     optimize = pytest.importorskip("scipy.optimize")
     bounds = [(0.0, 6.096), (0.0, 100.0)]
     own: list[tuple[float, ...]] = []
@@ -211,7 +213,7 @@ def test_batched_lbfgsb_takes_scipys_own_steps(x0) -> None:
 
     ref = optimize.minimize(one, np.array(x0), method="L-BFGS-B", bounds=bounds,
                             options={"maxiter": 15, "maxfun": 3 * payload.LBFGSB_MAX_EVALUATIONS,
-                                     "eps": payload.LBFGSB_DIFFERENCE_STEP, "ftol": 1e-9, "gtol": 1e-7})
+                                     "eps": payload.LBFGSB_DIFFERENCE_STEP, "ftol": ftol, "gtol": 1e-7})
     batched: list[tuple[float, ...]] = []
     batches = []
 
@@ -220,7 +222,7 @@ def test_batched_lbfgsb_takes_scipys_own_steps(x0) -> None:
         batched.extend(tuple(p) for p in points)
         return [_bowl(p) for p in points]
 
-    res = payload.lbfgsb_minimise(many, np.array(x0), bounds, optimize, maxiter=15)
+    res = payload.lbfgsb_minimise(many, np.array(x0), bounds, optimize, maxiter=15, ftol=ftol, gtol=1e-7)
     assert batched == own  # bit for bit, in order
     assert tuple(res.x) == tuple(ref.x) and res.nit == ref.nit and res.fun == ref.fun
     assert set(batches) == {3} and len(batches) == len(own) // 3
