@@ -6,6 +6,7 @@ Usage::
     python benchmarks/study_replan_search.py grid     # the visited lattice points on coarser grids
     python benchmarks/study_replan_search.py penalty  # profiles whose feasibility penalty is 0
     python benchmarks/study_replan_search.py mission  # every plan of a nominal flight: its solves
+    python benchmarks/study_replan_search.py optima   # the bench re-plans' optima, 0ffa4e1 vehicle (JSON)
 
 The cases are benchmarks/bench_guidance.py's paper-mode re-plans (launch, q exit, past V_1) of both
 vehicles (the pinned 0ffa4e1 one from its fixed states, the defaults from a fresh flight).
@@ -133,8 +134,35 @@ def study_mission() -> None:
           f"h = {o.altitude / bg.FT:,.1f} ft, m/m0 = {o.mass / params.m0:.6f}")
 
 
+def study_optima() -> None:
+    """(h_1, h_1', J, cost, ok) of GuidanceComputer.plan for each bench re-plan of the pinned 0ffa4e1
+    vehicle (fixed states), both modes, the later two warm-started from the launch plan: the JSON of
+    tests/guidance/fixtures/replan_optima_s5.json."""
+    import json
+    import subprocess
+
+    model = bg.onboard_model(bg.VEHICLE_0FFA4E1, bg.settings_0ffa4e1())
+    pad = bg.navigation(Vehicle(bg.VEHICLE_0FFA4E1).observe())
+    out = {}
+    for mode in ("paper", "scipy"):
+        launch = GuidanceComputer(model, bg.settings_0ffa4e1(mode))
+        ok = launch.plan(pad, 0.0)
+        for case in ("launch", "q exit", "past V_1"):
+            gc, nav, hp = (launch, pad, 0.0) if case == "launch" else (copy.deepcopy(launch), bg.FIXED_STATES[case], None)
+            if case != "launch":
+                ok = gc.plan(nav, bg.hp_of(nav))
+            targets = gc.settings.targets()
+            cost = payload.evaluate(gc.profile, model, nav.mass, targets).cost if ok else None
+            out[f"{mode}/{case}"] = {"h1": gc.cmd.h1, "h1p": gc.cmd.h1p, "J": gc.cmd.J_predicted, "cost": cost, "ok": ok}
+    commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True,
+                            cwd=Path(__file__).resolve().parent).stdout.strip()
+    print(json.dumps({"made_at": commit, "command": "python benchmarks/study_replan_search.py optima", "cases": out},
+                     indent=1))
+
+
 if __name__ == "__main__":
-    studies = {"starts": study_starts, "grid": study_grid, "penalty": study_penalty, "mission": study_mission}
+    studies = {"starts": study_starts, "grid": study_grid, "penalty": study_penalty, "mission": study_mission,
+               "optima": study_optima}
     if len(sys.argv) != 2 or sys.argv[1] not in studies:
         raise SystemExit(f"usage: {sys.argv[0]} {{{','.join(studies)}}}")
     studies[sys.argv[1]]()

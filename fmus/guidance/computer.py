@@ -184,8 +184,8 @@ class GuidanceComputer:
             candidates.insert(0, (self.cmd.h1, self.cmd.h1p))
             v_junction = payload.junction_velocity(start[0], targets)
             if v_junction != self.profile.knots[1]:
-                # the junction moved ahead: the profile being flown, continued to the new junction (the
-                # last optimum's (h_1, h_1') would be clipped to h_0 there), is the likeliest start
+                # the junction moved ahead: the profile being flown, continued to the new junction, is the
+                # likeliest start (the last optimum's (h_1, h_1') are its values at the old junction, behind)
                 candidates.insert(0, (float(self.profile.h(v_junction)), float(self.profile.dh(v_junction))))
         try:
             replan = payload.Replan()  # shared by the start choice and the optimiser

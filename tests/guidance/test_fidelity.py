@@ -78,13 +78,23 @@ def test_orbit_smooth_command_and_achieved_rate_within_limit(flights, name):
     assert summary["theta_rate_achieved_max_dps"] <= RATE_LIMIT / DEG * (1 + 1e-12)
 
 
-@pytest.mark.parametrize("name, rate_above_dps", [("nominal", 100.0), ("c_guidance", 15.0)])
-def test_paper_law_chatters_and_the_actuator_still_bounds_it(build_dir: Path, name, rate_above_dps):
+@pytest.mark.parametrize("name, reversals_above, rate_above_dps", [("nominal", None, 100.0), ("c_guidance", 5, 15.0)])
+def test_paper_law_chatters_and_the_actuator_still_bounds_it(build_dir: Path, name, reversals_above, rate_above_dps):
     """The paper's law (measured h', no rate bound) is the counter-example the test above excludes,
-    in the Python and in the C guidance."""
+    in the Python and in the C guidance: its command moves faster than any actuator (the C table's
+    reverses more than 5 times in 2 s after terminal entry) and the actuator bounds what is flown.
+
+    The Python guidance's paper-law nominal flight chattered up to main 1d9342d (18 reversals in 2 s,
+    docs/replan-search.md); with session 5's re-plan starts (the profile flown continued to the moved
+    junction, the chord junction at launch: other profiles from t = 0) it reverses at most 2 times in
+    2 s outside the switches (3 with them; alpha15 3, dense_atmosphere 2): the chatter depended on the
+    path, not only on the law. What is the law's in every flight is the unbounded command: it steps
+    by ~700 deg/s at re-plans (711 deg/s in this flight: one 0.1 s step to the new profile's Eq. 17
+    angle), where the default law is bounded to 10 deg/s."""
     case = next(c for c in CASES if c.name == name)
     result, summary = fly(case, build_dir, ("Guidance.slope_from_model=false", "Guidance.theta_rate_max=0"))
-    assert summary["theta_reversals_max"] > 5
+    if reversals_above is not None:
+        assert summary["theta_reversals_max"] > reversals_above
     assert summary["theta_rate_cmd_max_dps"] > rate_above_dps
     assert summary["theta_rate_achieved_max_dps"] <= RATE_LIMIT / DEG * (1 + 1e-12)
 

@@ -1,12 +1,15 @@
-"""The array-speed re-plan (issue 18) finds the optima of the implementation it replaced.
+"""The array-speed re-plan (issue 18) finds the optima of the implementation it replaced, or better ones.
 
 tests/guidance/fixtures/replan_optima_0ffa4e1.json holds (h_1, h_1', J, ok) of GuidanceComputer.plan at
 commit 0ffa4e1 (secant solves, finite-difference B4 partials, per-evaluation cold starts) for
 every case of benchmarks/bench_guidance.py, in both optimiser modes, for the vehicle and guidance
 settings of that commit pinned by keyword (bench_guidance.VEHICLE_0FFA4E1, settings_0ffa4e1), so
-that a change of the defaults leaves the comparison valid. The SIGNUM optimum is a
-lattice point of its steps: it must be the same point; J may move within the optimiser's
-tolerance (Targets.tolerance = 1e-4), and L-BFGS-B's optimum within its own accuracy.
+that a change of the defaults leaves the comparison valid. SIGNUM from 0ffa4e1's start visits the same
+lattice points as then (fixtures/signum_paths_0ffa4e1.json). GuidanceComputer.plan itself starts
+elsewhere since session 5 (the profile flown continued to a moved junction; the chord junction at
+launch; docs/replan-search.md) and L-BFGS-B stops at a tolerance: its optima are pinned in
+fixtures/replan_optima_s5.json (``python benchmarks/study_replan_search.py optima``), and each has a
+cost (J less the penalty, what the optimisers maximise) not below the 0ffa4e1 optimum's at that state.
 """
 from __future__ import annotations
 
@@ -28,38 +31,128 @@ import bench_guidance  # noqa: E402
 from fmus.vehicle.dynamics import Vehicle  # noqa: E402
 
 REFERENCE = json.loads((Path(__file__).parent / "fixtures" / "replan_optima_0ffa4e1.json").read_text())["cases"]
+PINNED = json.loads((Path(__file__).parent / "fixtures" / "replan_optima_s5.json").read_text())["cases"]
 VEHICLE = bench_guidance.VEHICLE_0FFA4E1
 MODEL = bench_guidance.onboard_model(VEHICLE, bench_guidance.settings_0ffa4e1())
 PAD = bench_guidance.navigation(Vehicle(VEHICLE).observe())
+TARGETS = bench_guidance.settings_0ffa4e1().targets()
 
 
 def _plan(mode: str, case: str) -> GuidanceComputer:
     gc = GuidanceComputer(MODEL, bench_guidance.settings_0ffa4e1(mode))
     if case == "launch":
-        assert gc.plan(PAD, 0.0) == REFERENCE[f"{mode}/launch"]["ok"]
+        assert gc.plan(PAD, 0.0) == PINNED[f"{mode}/launch"]["ok"]
         return gc
     gc.plan(PAD, 0.0)
     nav = bench_guidance.FIXED_STATES[case]
     warm = copy.deepcopy(gc)
-    assert warm.plan(nav, bench_guidance.hp_of(nav)) == REFERENCE[f"{mode}/{case}"]["ok"]
+    assert warm.plan(nav, bench_guidance.hp_of(nav)) == PINNED[f"{mode}/{case}"]["ok"]
     return warm
 
 
+def _start(case: str) -> tuple[payload.Start, float]:
+    """The re-plan's (V_0, h_0, h_0') and mass, as GuidanceComputer.plan forms them."""
+    nav = PAD if case == "launch" else bench_guidance.FIXED_STATES[case]
+    hp = 0.0 if case == "launch" else bench_guidance.hp_of(nav)
+    return (nav.v_i, max(nav.h, 0.0), max(hp, 0.0)), nav.mass
+
+
+def _cost(case: str, h1: float, h1p: float) -> float:
+    start, mass = _start(case)
+    return payload.evaluate(payload.build_profile(start, TARGETS, h1, h1p), MODEL, mass, TARGETS).cost
+
+
 @pytest.mark.parametrize("case", ["launch", "q exit", "past V_1"])
-def test_signum_optimum_unchanged(case: str) -> None:
-    ref = REFERENCE[f"paper/{case}"]
+def test_signum_optimum_pinned(case: str) -> None:
+    """SIGNUM's optimum is a lattice point of its steps: the same point as pinned. From 0ffa4e1
+    (fixtures/replan_optima_0ffa4e1.json; cost = J - penalty at the same state) it moved:
+    launch (56,388 m, 30 s) -> (60,960 m, 28.76 s), J +4.5e-4, cost +2.7e-3 (the chord-junction start
+    on the h_1 bound, where the optimum lies); q exit (56,007 m, 31.25 s) -> (60,579 m, 27.51 s),
+    J -1.4e-4, cost +5.0e-4 (warm-started from that launch optimum); past V_1 (72,076 m, 5 s) ->
+    (104,229 m, 10.47 s), J -5.0e-4, cost +3.0e-2 (the profile flown, continued to the moved junction,
+    as the start: the old walk stopped far below the cost's maximum)."""
+    ref = PINNED[f"paper/{case}"]
     cmd = _plan("paper", case).cmd
     assert (cmd.h1, cmd.h1p) == pytest.approx((ref["h1"], ref["h1p"]), abs=1e-6)
     assert cmd.J_predicted == pytest.approx(ref["J"], abs=1e-6)  # well inside the 1e-4 tolerance
 
 
 @pytest.mark.parametrize("case", ["launch", "q exit", "past V_1"])
-def test_lbfgsb_optimum_unchanged(case: str) -> None:
-    ref = REFERENCE[f"scipy/{case}"]
+def test_lbfgsb_optimum_pinned(case: str) -> None:
+    """L-BFGS-B's optimum within its own accuracy. From 0ffa4e1 it moved: launch h_1' -1e-3 s,
+    J +7e-8, cost -4e-8 (it stops at its tolerance now, 10 batches instead of 19); q exit: the plan
+    is still not taken (the start is the launch optimum, infeasible there); past V_1 (94,393 m,
+    18.82 s) -> (110,366 m, 7.48 s), J -3.7e-4, cost +2.1e-2 (the profile flown as the start)."""
+    ref = PINNED[f"scipy/{case}"]
     cmd = _plan("scipy", case).cmd
     assert cmd.J_predicted == pytest.approx(ref["J"], abs=1e-6)
     assert cmd.h1 == pytest.approx(ref["h1"], abs=1.0)  # m
     assert cmd.h1p == pytest.approx(ref["h1p"], abs=1e-2)  # s
+
+
+@pytest.mark.parametrize("mode", ["paper", "scipy"])
+@pytest.mark.parametrize("case", ["launch", "q exit", "past V_1"])
+def test_replan_cost_not_below_0ffa4e1(mode: str, case: str) -> None:
+    """Where the optimum moved from 0ffa4e1, the plan's cost (what the optimisers maximise) is not
+    lower than the 0ffa4e1 optimum's at the same state, to a tenth of the tolerance (L-BFGS-B's stop)."""
+    ref = REFERENCE[f"{mode}/{case}"]
+    gc = _plan(mode, case)
+    if not ref["ok"]:
+        assert not PINNED[f"{mode}/{case}"]["ok"]  # the L-BFGS-B q exit: not taken, as at 0ffa4e1
+        return
+    start, mass = _start(case)
+    cost = payload.evaluate(gc.profile, MODEL, mass, TARGETS).cost
+    assert cost >= _cost(case, ref["h1"], ref["h1p"]) - 0.1 * TARGETS.tolerance
+
+
+def test_moved_junction_starts_from_the_profile_flown() -> None:
+    """Past V_1 (the junction moves ahead of the vehicle) the first start candidate is the profile
+    being flown, h and h' at the new junction (the last optimum's (h_1, h_1') are its values at the
+    old junction, behind the new one); it wins, and SIGNUM's walk from it is 10 batches, not 0ffa4e1's 21; before the
+    junction moves (q exit) the first candidate is the last optimum."""
+    seen: list[list[tuple[float, float]]] = []
+    best_start = payload.best_start
+
+    def recording(start, m_start, model, targets, candidates, *args, **kwargs):
+        seen.append(list(candidates))
+        return best_start(start, m_start, model, targets, candidates, *args, **kwargs)
+
+    gc = GuidanceComputer(MODEL, bench_guidance.settings_0ffa4e1())
+    gc.plan(PAD, 0.0)
+    for case in ("q exit", "past V_1"):
+        warm = copy.deepcopy(gc)
+        nav = bench_guidance.FIXED_STATES[case]
+        payload.best_start = recording
+        try:
+            batches = bench_guidance.count_solves(lambda: warm.plan(nav, bench_guidance.hp_of(nav)))
+        finally:
+            payload.best_start = best_start
+        first = seen[-1][0]
+        if case == "q exit":
+            assert first == (gc.cmd.h1, gc.cmd.h1p)
+            continue
+        v_junction = payload.junction_velocity(nav.v_i, TARGETS)
+        assert v_junction > TARGETS.v1 and gc.profile.knots[1] == TARGETS.v1
+        assert first == (float(gc.profile.h(v_junction)), float(gc.profile.dh(v_junction)))
+        assert first[0] > max(nav.h, gc.cmd.h1)  # the climb continued: above the vehicle and the old junction
+        assert seen[-1][1] == (gc.cmd.h1, gc.cmd.h1p)
+        assert len(batches) == 10 and sum(batches) == 25
+        assert _cost(case, warm.cmd.h1, warm.cmd.h1p) > _cost(case, REFERENCE["paper/past V_1"]["h1"],
+                                                               REFERENCE["paper/past V_1"]["h1p"]) + 1e-2
+
+
+def test_launch_starts_from_the_chord_junction() -> None:
+    """The first plan's first candidate is h_1 on its bound with the mean slope of the chords from the
+    pad to it and from it to the target (about 30 s for this vehicle); SIGNUM walks 6 batches from it
+    (10 from the paper's h1_guess = 160,000 ft, which stays the other candidate)."""
+    start, _ = _start("launch")
+    h1, h1p = payload.chord_junction(start, TARGETS)
+    assert h1 == TARGETS.h1_max
+    chords = (TARGETS.h1_max / (TARGETS.v1 - start[0]), (TARGETS.hf - TARGETS.h1_max) / (TARGETS.vf - TARGETS.v1))
+    assert h1p == pytest.approx(0.5 * sum(chords), rel=1e-12) and h1p == pytest.approx(30.01, abs=0.01)
+    batches = bench_guidance.count_solves(lambda: _plan("paper", "launch"))
+    assert batches[0] == 5  # three candidates and the first one's two penalty differences
+    assert len(batches) == 6 and sum(batches) == 12
 
 
 def _launch_evaluation() -> tuple[payload.Profile, payload.Evaluation]:
@@ -298,8 +391,11 @@ def test_penalty_differences_only_for_points_taken() -> None:
 
 def test_lbfgsb_replan_is_batches_of_three() -> None:
     """An L-BFGS-B re-plan is best_start's batch of its candidates (no penalty differences: L-BFGS-B
-    does not use them) and then one batch of three per point (the cost and its two differences)."""
+    does not use them) and then one batch of three per point (the cost and its two differences),
+    until an iteration gains less than its tolerance: 9 points at launch, not the 15-call budget
+    (+ line-search overrun) of 0ffa4e1's 19 batches."""
     batches = bench_guidance.count_solves(lambda: _plan("scipy", "launch"))
-    assert batches[0] == 2  # the two launch candidates alone
+    assert batches[0] == 3  # the three launch candidates alone
     assert batches[1] == 2  # the start again (in the Replan's memo) and its two differences
     assert set(batches[2:]) == {3}
+    assert len(batches) == 10
