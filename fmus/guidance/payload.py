@@ -642,8 +642,8 @@ def optimise_scipy(start: Start, m_start: float, model: OnboardModel, targets: T
     :data:`LBFGSB_DIFFERENCE_STEP` in the scaled variables, reversed at a bound), computed
     here so that the cost and its two differences are one batch of solves: the same points
     and values as scipy's differences, so the same iterates (tests), in a third of the batches.
-    The cost is in units of the SIGNUM tolerance; it stops when an iteration gains less than
-    :data:`LBFGSB_FTOL` of it (about a tenth of the tolerance), or at the evaluation budget.
+    It stops at its evaluation budget (its tolerances are not reached first; a stop at the SIGNUM
+    tolerance was measured and not kept: docs/replan-search.md).
     """
     try:
         from scipy import optimize
@@ -661,12 +661,11 @@ def optimise_scipy(start: Start, m_start: float, model: OnboardModel, targets: T
         params = [(float(p[0] * scale[0]), float(p[1] * scale[1])) for p in points]
         evs = evaluate_many([build_profile(start, targets, a, b) for a, b in params], model, m_start, targets, replan)
         cache.update(zip(params, evs))
-        return [-ev.cost / targets.tolerance for ev in evs]  # in units of the tolerance (LBFGSB_FTOL)
+        return [-ev.cost for ev in evs]
 
     x0 = np.array(_clip(start, targets, h1, h1p)) / scale
     x0 = np.array([min(max(x0[i], bounds[i][0]), bounds[i][1]) for i in range(2)])
-    res = lbfgsb_minimise(costs, x0, bounds, optimize, maxiter=min(targets.max_iterations, 15),
-                          ftol=LBFGSB_FTOL, gtol=LBFGSB_GTOL)
+    res = lbfgsb_minimise(costs, x0, bounds, optimize, maxiter=min(targets.max_iterations, 15))
     a, b = float(res.x[0] * scale[0]), float(res.x[1] * scale[1])
     prof = build_profile(start, targets, a, b)
     ev = cache.get((a, b)) or evaluate(prof, model, m_start, targets, replan)
@@ -678,23 +677,20 @@ LBFGSB_DIFFERENCE_STEP = 1e-3
 #: L-BFGS-B's budget of cost-and-gradient evaluations: 15, i.e. the 45 function evaluations it was
 #: given when scipy made the differences itself (it counts each of them)
 LBFGSB_MAX_EVALUATIONS = 15
-#: L-BFGS-B minimises -cost / Targets.tolerance: its first step (the bounded negative gradient, scaled
-#: variables) is then of the order of the distance to the optimum, not 1e-4 of it (with the cost itself,
-#: a first iteration that gains nothing would stop any tolerance test), and it stops when an iteration
-#: gains less than this fraction of the cost (scipy's ftol test is relative to max(|f|, 1), and |f| is
-#: ~500-1000 tolerances): about 1e-5 in cost, a tenth of the SIGNUM tolerance (docs/replan-search.md)
-LBFGSB_FTOL = 1e-4
-#: its bound on the projected gradient (scaled variables): below the differences' noise, i.e. never the stop
-LBFGSB_GTOL = 1e-7
+#: L-BFGS-B's stop tolerances: never reached before the budget. A stop at the SIGNUM tolerance was
+#: measured (docs/replan-search.md, "L-BFGS-B's stop"): with this cost scipy's first step (x - gradient,
+#: ~1e-3 of the distance to the optimum) gains too little and any ftol that saves calls stops there; with
+#: the cost in units of the tolerance the bench cases stopped well, but a re-plan of the L-BFGS-B nominal
+#: flight ended 1.9e-3 lower in cost than the budget's end (the past-V_1 cost is rough), m/m0 fell 1e-4
+LBFGSB_FTOL, LBFGSB_GTOL = 1e-9, 1e-7
 
 
-def lbfgsb_minimise(costs, x0: np.ndarray, bounds: list[tuple[float, float]], optimize, maxiter: int, *,
-                    ftol: float, gtol: float):
+def lbfgsb_minimise(costs, x0: np.ndarray, bounds: list[tuple[float, float]], optimize, maxiter: int):
     """scipy's L-BFGS-B on the cost ``costs`` gives for a list of points, its gradient by 2-point
     forward differences that ``costs`` gets together with the point (one batch): what
     ``optimize.minimize(..., jac=None)`` with ``eps`` = :data:`LBFGSB_DIFFERENCE_STEP` and
-    3 x :data:`LBFGSB_MAX_EVALUATIONS` function evaluations computes, one call per point. ``ftol``,
-    ``gtol``: scipy's stop tolerances (optimise_scipy's: :data:`LBFGSB_FTOL`, :data:`LBFGSB_GTOL`)."""
+    3 x :data:`LBFGSB_MAX_EVALUATIONS` function evaluations and :data:`LBFGSB_FTOL`, :data:`LBFGSB_GTOL`
+    computes, one call per point."""
     lower, upper = np.array([b[0] for b in bounds]), np.array([b[1] for b in bounds])
 
     def cost_and_gradient(x):
@@ -708,7 +704,8 @@ def lbfgsb_minimise(costs, x0: np.ndarray, bounds: list[tuple[float, float]], op
         return f0, np.array([(fi - f0) / ((x[i] + steps[i]) - x[i]) for i, fi in enumerate(f)])
 
     return optimize.minimize(cost_and_gradient, x0, jac=True, method="L-BFGS-B", bounds=bounds,
-                             options={"maxiter": maxiter, "maxfun": LBFGSB_MAX_EVALUATIONS, "ftol": ftol, "gtol": gtol})
+                             options={"maxiter": maxiter, "maxfun": LBFGSB_MAX_EVALUATIONS,
+                                      "ftol": LBFGSB_FTOL, "gtol": LBFGSB_GTOL})
 
 
 def lbfgsb_forward_steps(x: np.ndarray, step: float, lower: np.ndarray, upper: np.ndarray) -> np.ndarray:

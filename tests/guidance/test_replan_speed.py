@@ -7,7 +7,7 @@ settings of that commit pinned by keyword (bench_guidance.VEHICLE_0FFA4E1, setti
 that a change of the defaults leaves the comparison valid. SIGNUM from 0ffa4e1's start visits the same
 lattice points as then (fixtures/signum_paths_0ffa4e1.json). GuidanceComputer.plan itself starts
 elsewhere since session 5 (the profile flown continued to a moved junction; the chord junction at
-launch; docs/replan-search.md) and L-BFGS-B stops at a tolerance: its optima are pinned in
+launch; docs/replan-search.md): its optima are pinned in
 fixtures/replan_optima_s5.json (``python benchmarks/study_replan_search.py optima``), and each has a
 cost (J less the penalty, what the optimisers maximise) not below the 0ffa4e1 optimum's at that state.
 """
@@ -79,10 +79,11 @@ def test_signum_optimum_pinned(case: str) -> None:
 
 @pytest.mark.parametrize("case", ["launch", "q exit", "past V_1"])
 def test_lbfgsb_optimum_pinned(case: str) -> None:
-    """L-BFGS-B's optimum within its own accuracy. From 0ffa4e1 it moved: launch h_1' -1e-3 s,
-    J +7e-8, cost -4e-8 (it stops at its tolerance now, 10 batches instead of 19); q exit: the plan
-    is still not taken (the start is the launch optimum, infeasible there); past V_1 (94,393 m,
-    18.82 s) -> (110,366 m, 7.48 s), J -3.7e-4, cost +2.1e-2 (the profile flown as the start)."""
+    """L-BFGS-B's optimum within its own accuracy. From 0ffa4e1 it moved: launch h_1' +1e-3 s,
+    J -1.3e-7, cost -1.7e-8 (it starts from the chord junction now: other points, the same 15-call
+    budget); q exit: the plan is still not taken (the start is the launch optimum, infeasible there);
+    past V_1 (94,393 m, 18.82 s) -> (110,621 m, 7.60 s), J -3.8e-4, cost +2.1e-2 (the profile flown,
+    continued to the moved junction, as the start)."""
     ref = PINNED[f"scipy/{case}"]
     cmd = _plan("scipy", case).cmd
     assert cmd.J_predicted == pytest.approx(ref["J"], abs=1e-6)
@@ -94,15 +95,15 @@ def test_lbfgsb_optimum_pinned(case: str) -> None:
 @pytest.mark.parametrize("case", ["launch", "q exit", "past V_1"])
 def test_replan_cost_not_below_0ffa4e1(mode: str, case: str) -> None:
     """Where the optimum moved from 0ffa4e1, the plan's cost (what the optimisers maximise) is not
-    lower than the 0ffa4e1 optimum's at the same state, to a tenth of the tolerance (L-BFGS-B's stop)."""
+    lower than the 0ffa4e1 optimum's at the same state, to 1e-6 (L-BFGS-B's budget end follows the costs'
+    last digits: -1.7e-8 at launch)."""
     ref = REFERENCE[f"{mode}/{case}"]
     gc = _plan(mode, case)
     if not ref["ok"]:
         assert not PINNED[f"{mode}/{case}"]["ok"]  # the L-BFGS-B q exit: not taken, as at 0ffa4e1
         return
-    start, mass = _start(case)
-    cost = payload.evaluate(gc.profile, MODEL, mass, TARGETS).cost
-    assert cost >= _cost(case, ref["h1"], ref["h1p"]) - 0.1 * TARGETS.tolerance
+    cost = payload.evaluate(gc.profile, MODEL, _start(case)[1], TARGETS).cost
+    assert cost >= _cost(case, ref["h1"], ref["h1p"]) - 1e-6
 
 
 def test_moved_junction_starts_from_the_profile_flown() -> None:
@@ -288,14 +289,12 @@ def _bowl(x: np.ndarray) -> float:
     return float((x[0] - 7.0) ** 2 + 3.0 * np.sin(0.3 * x[1]) + 0.01 * (x[1] - 30.0) ** 2)
 
 
-@pytest.mark.parametrize("ftol", [1e-9, payload.LBFGSB_FTOL])
 @pytest.mark.parametrize("x0", [(5.0, 0.0), (6.096, 28.0), (1.0, 100.0)])
-def test_batched_lbfgsb_takes_scipys_own_steps(x0, ftol) -> None:
+def test_batched_lbfgsb_takes_scipys_own_steps(x0) -> None:
     """L-BFGS-B with the cost and its forward differences from one batch (payload.lbfgsb_minimise)
     visits exactly the points, and ends at exactly the point, of scipy's L-BFGS-B making the
     differences itself (jac=None, eps and the 3x evaluation budget), on a deterministic cost;
-    a start on a bound (differences reversed) included; with the budget as the stop (ftol 1e-9) and with
-    optimise_scipy's tolerance stop."""
+    a start on a bound (differences reversed) included."""
     optimize = pytest.importorskip("scipy.optimize")
     bounds = [(0.0, 6.096), (0.0, 100.0)]
     own: list[tuple[float, ...]] = []
@@ -306,7 +305,8 @@ def test_batched_lbfgsb_takes_scipys_own_steps(x0, ftol) -> None:
 
     ref = optimize.minimize(one, np.array(x0), method="L-BFGS-B", bounds=bounds,
                             options={"maxiter": 15, "maxfun": 3 * payload.LBFGSB_MAX_EVALUATIONS,
-                                     "eps": payload.LBFGSB_DIFFERENCE_STEP, "ftol": ftol, "gtol": 1e-7})
+                                     "eps": payload.LBFGSB_DIFFERENCE_STEP, "ftol": payload.LBFGSB_FTOL,
+                                     "gtol": payload.LBFGSB_GTOL})
     batched: list[tuple[float, ...]] = []
     batches = []
 
@@ -315,7 +315,7 @@ def test_batched_lbfgsb_takes_scipys_own_steps(x0, ftol) -> None:
         batched.extend(tuple(p) for p in points)
         return [_bowl(p) for p in points]
 
-    res = payload.lbfgsb_minimise(many, np.array(x0), bounds, optimize, maxiter=15, ftol=ftol, gtol=1e-7)
+    res = payload.lbfgsb_minimise(many, np.array(x0), bounds, optimize, maxiter=15)
     assert batched == own  # bit for bit, in order
     assert tuple(res.x) == tuple(ref.x) and res.nit == ref.nit and res.fun == ref.fun
     assert set(batches) == {3} and len(batches) == len(own) // 3
@@ -391,11 +391,8 @@ def test_penalty_differences_only_for_points_taken() -> None:
 
 def test_lbfgsb_replan_is_batches_of_three() -> None:
     """An L-BFGS-B re-plan is best_start's batch of its candidates (no penalty differences: L-BFGS-B
-    does not use them) and then one batch of three per point (the cost and its two differences),
-    until an iteration gains less than its tolerance: 9 points at launch, not the 15-call budget
-    (+ line-search overrun) of 0ffa4e1's 19 batches."""
+    does not use them) and then one batch of three per point (the cost and its two differences)."""
     batches = bench_guidance.count_solves(lambda: _plan("scipy", "launch"))
     assert batches[0] == 3  # the three launch candidates alone
     assert batches[1] == 2  # the start again (in the Replan's memo) and its two differences
     assert set(batches[2:]) == {3}
-    assert len(batches) == 10
