@@ -7,6 +7,7 @@ Usage::
     python benchmarks/study_replan_search.py penalty  # profiles whose feasibility penalty is 0
     python benchmarks/study_replan_search.py mission  # every plan of a nominal flight: its solves
     python benchmarks/study_replan_search.py optima   # the bench re-plans' optima, 0ffa4e1 vehicle (JSON)
+    python benchmarks/study_replan_search.py lbfgsb-stop  # L-BFGS-B stopped at a tolerance, not its budget
 
 The cases are benchmarks/bench_guidance.py's paper-mode re-plans (launch, q exit, past V_1) of both
 vehicles (the pinned 0ffa4e1 one from its fixed states, the defaults from a fresh flight).
@@ -160,9 +161,78 @@ def study_optima() -> None:
                      indent=1))
 
 
+def _lbfgsb_variant(unit: float, ftol: float):
+    """payload.lbfgsb_minimise on the cost divided by ``unit`` with scipy's ``ftol`` (a patch to undo)."""
+    minimise, saved = payload.lbfgsb_minimise, payload.LBFGSB_FTOL
+
+    def variant(costs, *args, **kwargs):
+        return minimise(lambda points: [c / unit for c in costs(points)], *args, **kwargs)
+
+    payload.lbfgsb_minimise, payload.LBFGSB_FTOL = variant, ftol
+    return lambda: (setattr(payload, "lbfgsb_minimise", minimise), setattr(payload, "LBFGSB_FTOL", saved))
+
+
+def study_lbfgsb_stop() -> None:
+    """L-BFGS-B's end with a tolerance stop against its 15-call budget: the bench's scipy re-plans
+    (both vehicles), then every plan of an L-BFGS-B closed-loop flight (defaults, plain Python, 0.1 s)
+    with the cost in tolerance units and ftol 1e-4, each plan also made with the budget stop from the
+    same computer state."""
+    tol = GuidanceSettings().tolerance
+    variants = [(1.0, payload.LBFGSB_FTOL), (1.0, 1e-6), (1.0, 1e-4), (tol, 1e-4)]
+    for vname, params, settings, states in (("0ffa4e1", bg.VEHICLE_0FFA4E1, bg.settings_0ffa4e1(), bg.FIXED_STATES),
+                                            ("defaults", VehicleParams(), GuidanceSettings(), None)):
+        model = bg.onboard_model(params, settings)
+        states = states if states is not None else bg.fly_states(model, params, settings)
+        pad = bg.navigation(Vehicle(params).observe())
+        launch = GuidanceComputer(model, dataclasses.replace(settings, mode="scipy"))
+        launch.plan(pad, 0.0)  # the warm start of the later two, with the budget stop
+        for case in ("launch", "q exit", "past V_1"):
+            nav = pad if case == "launch" else states[case]
+            ref = None
+            for unit, ftol in variants:
+                gc = GuidanceComputer(model, launch.settings) if case == "launch" else copy.deepcopy(launch)
+                undo = _lbfgsb_variant(unit, ftol)
+                try:
+                    ok = []
+                    batches = bg.count_solves(lambda: ok.append(gc.plan(nav, 0.0 if case == "launch" else bg.hp_of(nav))))
+                finally:
+                    undo()
+                cost = payload.evaluate(gc.profile, model, nav.mass, settings.targets()).cost if ok[0] else float("nan")
+                ref = ref or (gc.cmd.J_predicted, cost)
+                print(f"{vname} {case}, cost / {unit:g}, ftol {ftol:g}: {len(batches):2d} batches, {sum(batches):3d} "
+                      f"profiles, h_1 = {gc.cmd.h1:9.1f} m, h_1' = {gc.cmd.h1p:7.4f} s, J = {gc.cmd.J_predicted:.7f} "
+                      f"({gc.cmd.J_predicted - ref[0]:+.1e}), cost = {cost:.7f} ({cost - ref[1]:+.1e}), plan taken {ok[0]}")
+    params, settings = VehicleParams(), dataclasses.replace(GuidanceSettings(), mode="scipy")
+    model = bg.onboard_model(params, settings)
+    vehicle, gc = Vehicle(params), GuidanceComputer(model, settings)
+    plan = gc.plan
+
+    def compared(nav, hp):
+        before = copy.deepcopy(gc)
+        before.plan = GuidanceComputer.plan.__get__(before)
+        before.plan(nav, hp)  # the budget stop from the same state
+        undo = _lbfgsb_variant(tol, 1e-4)
+        try:
+            ok = plan(nav, hp)
+        finally:
+            undo()
+        own, budget = (payload.evaluate(c.profile, model, nav.mass, settings.targets()).cost for c in (gc, before))
+        print(f"t = {nav.t:6.1f} s: cost {own:.7f}, with the budget stop {budget:.7f} ({own - budget:+.1e})")
+        return ok
+
+    gc.plan = compared
+    for _ in range(5_000):
+        nav = bg.navigation(vehicle.observe())
+        c = gc.step(nav)
+        if c.cutoff:
+            break
+        vehicle.step(0.1, c.theta_t, c.throttle)
+    print(f"tolerance-stop flight: cutoff m/m0 = {vehicle.observe().mass / params.m0:.6f}")
+
+
 if __name__ == "__main__":
     studies = {"starts": study_starts, "grid": study_grid, "penalty": study_penalty, "mission": study_mission,
-               "optima": study_optima}
+               "optima": study_optima, "lbfgsb-stop": study_lbfgsb_stop}
     if len(sys.argv) != 2 or sys.argv[1] not in studies:
         raise SystemExit(f"usage: {sys.argv[0]} {{{','.join(studies)}}}")
     studies[sys.argv[1]]()

@@ -681,7 +681,7 @@ LBFGSB_MAX_EVALUATIONS = 15
 #: measured (docs/replan-search.md, "L-BFGS-B's stop"): with this cost scipy's first step (x - gradient,
 #: ~1e-3 of the distance to the optimum) gains too little and any ftol that saves calls stops there; with
 #: the cost in units of the tolerance the bench cases stopped well, but a re-plan of the L-BFGS-B nominal
-#: flight ended 1.9e-3 lower in cost than the budget's end (the past-V_1 cost is rough), m/m0 fell 1e-4
+#: flight ended 1.2e-3 lower in cost than the budget's end (the past-V_1 cost is rough), m/m0 fell 1e-4
 LBFGSB_FTOL, LBFGSB_GTOL = 1e-9, 1e-7
 
 
