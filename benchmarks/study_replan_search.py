@@ -8,6 +8,7 @@ Usage::
     python benchmarks/study_replan_search.py mission  # every plan of a nominal flight: its solves
     python benchmarks/study_replan_search.py optima   # the bench re-plans' optima, 0ffa4e1 vehicle (JSON)
     python benchmarks/study_replan_search.py lbfgsb-stop  # L-BFGS-B stopped at a tolerance, not its budget
+    python benchmarks/study_replan_search.py launch-starts  # the launch plan with one more start candidate
 
 The cases are benchmarks/bench_guidance.py's paper-mode re-plans (launch, q exit, past V_1) of both
 vehicles (the pinned 0ffa4e1 one from its fixed states, the defaults from a fresh flight).
@@ -230,9 +231,42 @@ def study_lbfgsb_stop() -> None:
     print(f"tolerance-stop flight: cutoff m/m0 = {vehicle.observe().mass / params.m0:.6f}")
 
 
+def study_launch_starts() -> None:
+    """The launch plan (both vehicles, both modes) from the paper's guess and the mid-range point
+    alone, and with one more candidate: h_1 on its bound with the slope of a chord (start to junction,
+    junction to target, start to target) or the mean of the first two (payload.chord_junction)."""
+    for vname, params, settings in (("0ffa4e1", bg.VEHICLE_0FFA4E1, bg.settings_0ffa4e1()),
+                                    ("defaults", VehicleParams(), GuidanceSettings())):
+        model = bg.onboard_model(params, settings)
+        pad = bg.navigation(Vehicle(params).observe())
+        t = settings.targets()
+        start = (pad.v_i, 0.0, 0.0)
+        up, down = t.h1_max / (t.v1 - start[0]), (t.hf - t.h1_max) / (t.vf - t.v1)
+        extras = {"none": None, "chord start-junction": (t.h1_max, up), "chord junction-target": (t.h1_max, down),
+                  "chord start-target": (t.h1_max, t.hf / (t.vf - start[0])),
+                  "chord_junction (mean)": payload.chord_junction(start, t)}
+        for mode, optimise in (("paper", payload.optimise_signum), ("scipy", payload.optimise_scipy)):
+            for name, extra in extras.items():
+                candidates = ([extra] if extra else []) + [(settings.h1_guess, settings.h1p_guess), (0.5 * t.h1_max, 0.0)]
+                out = []
+
+                def run():
+                    replan = payload.Replan()
+                    h1, h1p = payload.best_start(start, pad.mass, model, t, candidates, replan, for_signum=mode == "paper")
+                    out.append(optimise(start, pad.mass, model, t, h1, h1p, replan))
+
+                batches = bg.count_solves(run)
+                r = out[0]
+                extra_s = "" if extra is None else f" ({extra[0]:.0f} m, {extra[1]:.2f} s)"
+                print(f"{vname} {mode} launch, extra candidate {name}{extra_s}: {len(batches):2d} batches, "
+                      f"{sum(batches):3d} profiles, h_1 = {r.h1:.1f} m, h_1' = {r.h1p:.4f} s, J = {r.J:.7f}, "
+                      f"cost = {r.evaluation.cost:.7f}")
+
+
 if __name__ == "__main__":
     studies = {"starts": study_starts, "grid": study_grid, "penalty": study_penalty, "mission": study_mission,
-               "optima": study_optima, "lbfgsb-stop": study_lbfgsb_stop}
+               "optima": study_optima, "lbfgsb-stop": study_lbfgsb_stop,
+               "launch-starts": study_launch_starts}
     if len(sys.argv) != 2 or sys.argv[1] not in studies:
         raise SystemExit(f"usage: {sys.argv[0]} {{{','.join(studies)}}}")
     studies[sys.argv[1]]()
