@@ -678,7 +678,7 @@ LBFGSB_DIFFERENCE_STEP = 1e-3
 #: given when scipy made the differences itself (it counts each of them)
 LBFGSB_MAX_EVALUATIONS = 15
 #: L-BFGS-B's stop tolerances: never reached before the budget. A stop at the SIGNUM tolerance was
-#: measured (docs/replan-search.md, "L-BFGS-B's stop"): with this cost scipy's first step (x - gradient,
+#: measured (docs/replan-search.md, session 5, item 3): with this cost scipy's first step (x - gradient,
 #: ~1e-3 of the distance to the optimum) gains too little and any ftol that saves calls stops there; with
 #: the cost in units of the tolerance the bench cases stopped well, but a re-plan of the L-BFGS-B nominal
 #: flight ended 1.2e-3 lower in cost than the budget's end (the past-V_1 cost is rough), m/m0 fell 1e-4
