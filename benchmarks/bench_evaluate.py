@@ -22,7 +22,8 @@ fixed part is paid.
 
 ``--dump FILE`` writes every replayed profile's (J, penalty, feasible) to a JSON file;
 ``--compare FILE`` reads such a file (e.g. made with ``--tree`` on an older checkout) and prints the
-largest relative change of J and the largest absolute change of the penalty, profile by profile.
+largest change of J (absolute and relative), of the penalty and of the cost J - penalty, profile by profile,
+per re-plan and over all of them.
 ``--batches FILE`` replays the batches pickled in FILE (recorded and written there if it does not exist),
 so that two checkouts evaluate the same profiles (L-BFGS-B's path, unlike SIGNUM's lattice, moves
 with any change of J in the last digits). ``--tree DIR`` times the ``fmus`` package of another
@@ -112,6 +113,18 @@ def scaling(model, settings, pad, repeat: int) -> None:
         print(f"    k = {k}: {med:6.2f} ms ({med / k:5.2f} ms per profile)")
 
 
+def _print_changes(label: str, pairs: list) -> None:
+    """The largest changes of J (absolute and relative), of the penalty and of the cost J - penalty
+    between (J, penalty, feasible) rows of a reference and of this run."""
+    dj = max(abs(b[0] - a[0]) for a, b in pairs)
+    dj_rel = max(abs(b[0] - a[0]) / abs(a[0]) for a, b in pairs)
+    dp = max(abs(b[1] - a[1]) for a, b in pairs)
+    dc = max(abs((b[0] - b[1]) - (a[0] - a[1])) for a, b in pairs)
+    flips = sum(a[2] != b[2] for a, b in pairs)
+    print(f"  {label}: {len(pairs)} profiles, max |dJ| = {dj:.2e} (|dJ|/J {dj_rel:.2e}), "
+          f"max |d penalty| = {dp:.2e}, max |d cost| = {dc:.2e}, feasibility changed: {flips}")
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--repeat", type=int, default=7)
@@ -164,13 +177,12 @@ def main(argv: list[str] | None = None) -> int:
         args.dump.write_text(json.dumps(dumped))
     if args.compare:
         ref = json.loads(args.compare.read_text())
+        everything: list = []
         for name, rows in dumped.items():
             pairs = list(zip(ref[name], rows))
-            dj = max(abs(b[0] - a[0]) / abs(a[0]) for a, b in pairs)
-            dp = max(abs(b[1] - a[1]) for a, b in pairs)
-            flips = sum(a[2] != b[2] for a, b in pairs)
-            print(f"  {name:15s} vs {args.compare.name}: {len(pairs)} profiles, max |dJ|/J = {dj:.2e}, "
-                  f"max |d penalty| = {dp:.2e}, feasibility changed: {flips}")
+            everything += pairs
+            _print_changes(f"{name:15s} vs {args.compare.name}", pairs)
+        _print_changes(f"{'all':15s} vs {args.compare.name}", everything)
     return 0
 
 

@@ -38,6 +38,9 @@ COARSE_PATH_MARGIN = (0.85, 1.15)
 #: the refined levels bracket the marched mass by +-6%: close enough that interpolating V_dot between
 #: them costs < 1e-4 in J (tests), wide enough to hold the re-marched mass
 MASS_BRACKET = (0.94, 1.0, 1.06)
+#: warm (``Replan.path``), the coarse march runs this many grid points past the end of the last evaluation's
+#: q boundary segment, where the first refinement brackets it (J depends on it there: docs/replan-evaluation.md)
+COARSE_SEGMENT_MARGIN = 3
 #: a re-plan past V_1 (late in the initial phase) is made when V_0 is within this fraction of
 #: (V_f - V_1) below V_1: the junction then moves ahead, JUNCTION_AHEAD_FRACTION of the way to V_f
 JUNCTION_LATE_FRACTION = 0.05
@@ -261,6 +264,33 @@ def _vdot_between_levels(levels: np.ndarray, m_vdot: np.ndarray, masses: np.ndar
     return (f_lo + (f_hi - f_lo) * (masses - m_lo) / (m_hi - m_lo)) / masses
 
 
+def _first_centre(model: OnboardModel, grid: _Grid, hp: np.ndarray, air: _Air, m_start: float, m_floor: float,
+                  replan: "Replan | None", last: tuple | None, end: int) -> tuple[np.ndarray, list]:
+    """The mass paths the first refinement brackets, and the solves that start its Newton iterations
+    as [(levels, m*Vdot on them, the grid points they are for)]: the coarse march on the first ``end``
+    points of the grid, the last evaluation's refined path and solves (``last``, from
+    ``Replan.path``) on the rest."""
+    n_prof, n = hp.shape
+    levels = _coarse_levels(m_floor, m_start, replan)
+    if end == 0:
+        return np.broadcast_to(last[1], (n_prof, n)), [(last[2], last[3], slice(None))]
+    coarse = np.broadcast_to(levels[:, None], (COARSE_MASS_LEVELS, n))
+    saved = replan.coarse if replan is not None and _same_grid(replan.coarse, grid.v, coarse) else None
+    part = grid if end == n else _Grid(grid.v[:end], grid.thrust[:end], grid.basis)
+    rows = (np.arange(n_prof)[:, None] * n + np.arange(end)[None, :]).ravel()
+    masses, solved = _coarse_march(model, part, hp[:, :end], air if end == n else _rows(air, rows), levels, m_start,
+                                   m_floor, None if saved is None else (saved[2][:, :end], saved[3][:end]))
+    if replan is not None:  # the levels the march reads next time, and its Newton starts
+        vdot_all, path = (np.full(coarse.shape, np.nan), np.full(n, np.nan)) if saved is None else (saved[2].copy(), saved[3].copy())
+        vdot_all[:, :end], path[:end] = solved[0] / levels[:, None], masses[0]
+        replan.coarse = (grid.v, coarse, vdot_all, path)
+    mass = np.stack(masses)
+    if end == n:
+        return mass, [(levels, solved, slice(None))]
+    return (np.concatenate([mass, np.broadcast_to(last[1][end:], (n_prof, n - end))], axis=1),
+            [(levels, solved, slice(0, end)), (last[2][:, :, end:], last[3][:, :, end:], slice(end, n))])
+
+
 def _coarse_march(model: OnboardModel, grid: _Grid, hp: np.ndarray, air: _Air, levels: np.ndarray, m_start: float,
                   m_floor: float, last: tuple | None) -> tuple[list[np.ndarray], np.ndarray]:
     """The first mass march of each profile (rows of ``hp``; ``air`` for their points, profile-major),
@@ -325,6 +355,9 @@ class Replan:
 
     evaluations: dict = field(default_factory=dict)
     coarse: tuple | None = None  # (grid, levels, Vdot or NaN, mass path) of the last five-level march
+    #: (grid, mass path, refined levels, m*Vdot on them, last point over q_max or -1) of the last
+    #: evaluation's first profile
+    path: tuple | None = None
     dynamic: tuple | None = None  # (grid, Vdot with V gamma_dot less Vdot without) of the last profile
     grids: dict = field(default_factory=dict)  # velocity grids by profile knots, the coarse mass levels
 
@@ -380,16 +413,11 @@ def _evaluate_many(profiles: list[Profile], model: OnboardModel, m_start: float,
     h, hp, hpp = values
     air = _air(model, np.tile(v, n_prof), h.ravel())  # the altitude terms, shared by every solve
     m_lo = MASS_FLOOR_FRACTION * model.m0
-    coarse_levels = _coarse_levels(m_lo, m_start, replan)
-    coarse = np.broadcast_to(coarse_levels[:, None], (COARSE_MASS_LEVELS, n))
-    warm = replan is not None and _same_grid(replan.coarse, v, coarse)
-    masses, solved_all = _coarse_march(model, grid, hp, air, coarse_levels, m_start, m_lo,
-                                       replan.coarse[2:] if warm else None)
-    if replan is not None:
-        replan.coarse = (v, coarse, solved_all[0] / coarse, masses[0])
-    mass = np.stack(masses)
-    levels = coarse_levels
-    solved = solved_all
+    last = replan.path if replan is not None and _same_grid(replan.path, v) and replan.path[1][0] == m_start else None
+    # the coarse march runs up to the point after which its path no longer enters J: everywhere when cold;
+    # warm, a few points past the end of the last evaluation's q boundary segment (none without one)
+    end = n if last is None else min(n, last[4] + 1 + COARSE_SEGMENT_MARGIN) if last[4] >= 0 else 0
+    mass, levels = _first_centre(model, grid, hp, air, m_start, m_lo, replan, last, end)
     n_lev = len(MASS_BRACKET)
     point = (np.arange(n_prof)[:, None, None] * n + np.arange(n)[None, None, :]
              + np.zeros((1, n_lev, 1), dtype=np.intp)).ravel()  # (profile, level, point) -> profile's point
@@ -401,18 +429,29 @@ def _evaluate_many(profiles: list[Profile], model: OnboardModel, m_start: float,
     floor = m_lo * np.array([1.0, 1.01, 1.02])[None, :, None]
     on_ab = np.zeros((n_prof, n), dtype=bool)
     ab = [(math.nan, math.nan, math.nan)] * n_prof  # (V_A, V_B, gamma_c) per profile
-    for last_pass in (False, True):  # the second pass re-marches with A-B found at the refined mass
+    passes = 0
+    while passes < 2:  # the second pass re-marches with A-B found at the refined mass
+        last_pass = passes == 1
         fine = np.maximum(mass[:, None, :] * bracket, floor)
-        guess = _vdot_between_levels(levels, solved, fine).ravel()
-        guess = np.where(np.isnan(guess), t_fine / fine.ravel(), guess)  # a coarse level not solved: cold
+        guess = np.concatenate([_vdot_between_levels(lv, sv, fine[:, :, cols]) for lv, sv, cols in levels], axis=2)
+        guess = np.where(np.isnan(guess), t_fine.reshape(fine.shape) / fine, guess).ravel()  # not solved: cold
         vdot = solve_flat(model, air_fine, v_fine, hp_fine, fine.ravel(), t_fine, guess=guess)
-        levels, solved = fine, fine * vdot.reshape(fine.shape)
+        solved = fine * vdot.reshape(fine.shape)
+        levels = [(fine, solved, slice(None))]
         if last_pass:  # its feasibility is the evaluation's; before, only q and gamma_i are read
             fc = flight_condition(model, v_all, h.ravel(), hp.ravel(), fine[:, 1].ravel(), t_all, vdot[middle], air=air)
             exact_q, gamma_i = fc.q, fc.gamma_i
         else:
             exact_q, gamma_i = dynamic_pressure_and_gamma(model, air, v_all, hp.ravel(), vdot[middle])
         exact_q, gamma_i = exact_q.reshape(n_prof, n), gamma_i.reshape(n_prof, n)
+        if not last_pass and end < n:
+            over = exact_q > q_max
+            if over[:, max(end - 1, 0):].any():
+                # a q boundary segment (or its next point) where the first refinement did not bracket the
+                # coarse path, on which J depends there: the coarse march everywhere, and this pass again
+                end = n
+                mass, levels = _first_centre(model, grid, hp, air, m_start, m_lo, replan, last, end)
+                continue
         m_vdot = solved.copy()
         thrust = np.tile(grid.thrust, (n_prof, 1))
         on_ab = np.zeros((n_prof, n), dtype=bool)
@@ -436,6 +475,10 @@ def _evaluate_many(profiles: list[Profile], model: OnboardModel, m_start: float,
             next_mass.append(m_p)
             vdots.append(vdot_p)
         mass, vdot = np.stack(next_mass), np.stack(vdots)
+        passes += 1
+    if replan is not None:
+        over = np.flatnonzero(exact_q[0] > q_max)
+        replan.path = (v, mass[0], fine[0:1], solved[0:1], int(over[-1]) if over.size else -1)
     feasible_pt = fc.feasible.reshape(n_prof, n)
     q = np.where(on_ab, q_max, exact_q)
     penalty = np.zeros(n_prof)
