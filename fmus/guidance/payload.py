@@ -349,9 +349,11 @@ class Replan:
     some, e.g. their start), what does not change within a re-plan (the velocity grid and the
     spline basis on it, the coarse mass levels) and the last solutions on the grid, which start
     the Newton iterations of the next evaluation (nearby profiles) and, for the coarse march, say
-    which levels it will read.
+    which levels it will read; the last evaluation's refined mass path, which the next one's first
+    refinement brackets past its q boundary segment (:func:`evaluate`).
 
-    Warm starts change a solution only within the solver's tolerance (1e-9 relative)."""
+    Warm Newton starts change a solution only within the solver's tolerance (1e-9 relative); the
+    bracket of the last path changes J by < 1e-7 (tests)."""
 
     evaluations: dict = field(default_factory=dict)
     coarse: tuple | None = None  # (grid, levels, Vdot or NaN, mass path) of the last five-level march
@@ -372,10 +374,15 @@ def evaluate(profile: Profile, model: OnboardModel, m_start: float, targets: Tar
     """J of Eq. (B2) for flying ``profile`` from its start with mass ``m_start``.
 
     Mass and acceleration depend on each other along the path. A first march interpolates
-    the solved m*Vdot between five mass levels spanning the whole flight; a second one between
-    three levels bracketing the first path closely (+-6%), which makes the interpolation
-    error negligible (< 1e-4 in J, tests). With ``replan`` a profile already evaluated in it is
-    not evaluated again and the solves start from its last solutions.
+    the solved m*Vdot between five mass levels spanning the whole flight; two more between
+    three levels bracketing the last path closely (+-6%), which makes the interpolation
+    error negligible (< 1e-4 in J, tests); the q boundary's A-B is found at the bracketed path.
+    With ``replan`` a profile already evaluated in it is not evaluated again, the solves start
+    from the last solutions, and the first march covers only the grid points up to a few past
+    the last evaluation's q > q_max segment (none if it had none): beyond them the first
+    bracket is centred on the last evaluation's path, which moves J by < 1e-7 (tests; on the
+    segment J depends on the first march's path, so there a profile whose segment reaches
+    further is marched everywhere).
     """
     if replan is not None:
         key = (profile, m_start, targets)

@@ -228,3 +228,61 @@ def test_sensitivities_from_the_grid_equal_the_profiles(case: str) -> None:
         plain = dataclasses.replace(ev, hp=None, junction_sensitivities=None)
         np.testing.assert_allclose(payload.sensitivities(prof, MODEL, ev), payload.sensitivities(prof, MODEL, plain),
                                    rtol=1e-11)
+
+
+#: |dJ| a warm evaluation (Replan.path: the coarse march only up to a few points past the last q > q_max
+#: segment) may differ from a cold one: 4.3e-8 was the largest over the 779 profiles of bench_evaluate.py's
+#: re-plans (docs/replan-evaluation.md), the optimiser's tolerance is 1e-4
+WARM_J_TOLERANCE = 1e-7
+
+
+def _coarse_points(monkeypatch) -> list[int]:
+    """The grid points each coarse march of the evaluations that follow covers."""
+    points: list[int] = []
+    march = payload._coarse_march
+    monkeypatch.setattr(payload, "_coarse_march", lambda model, grid, *a: points.append(grid.v.size) or march(model, grid, *a))
+    return points
+
+
+@pytest.mark.parametrize("case", list(PINNED))
+def test_warm_evaluation_equals_a_cold_one(case: str, monkeypatch) -> None:
+    """In a Replan, each profile after the first brackets the last one's mass path beyond the q boundary
+    segment instead of marching the coarse levels there: its J and penalty are the cold evaluation's
+    within WARM_J_TOLERANCE, and its coarse march is cut short (none past V_1, where q stays below q_max)."""
+    start, m_start = _start(case)
+    points = list(PINNED[case])
+    replan = payload.Replan()
+    coarse = _coarse_points(monkeypatch)
+    warm = [payload.evaluate(payload.build_profile(start, TARGETS, h1, h1p), MODEL, m_start, TARGETS, replan)
+            for h1, h1p in points]
+    n = warm[0].v.size
+    assert coarse[0] == n and all(k < n // 4 for k in coarse[1:])  # the first is cold, the others warm
+    if case == "past V_1":
+        assert len(coarse) == 1
+    for (h1, h1p), ev in zip(points, warm):
+        cold = payload.evaluate(payload.build_profile(start, TARGETS, h1, h1p), MODEL, m_start, TARGETS)
+        assert abs(ev.J - cold.J) <= WARM_J_TOLERANCE
+        assert abs(ev.penalty - cold.penalty) <= WARM_J_TOLERANCE
+        assert (ev.v_a, ev.v_b, ev.feasible) == (cold.v_a, cold.v_b, cold.feasible)
+        np.testing.assert_allclose(ev.mass, cold.mass, rtol=1e-6)
+
+
+def test_q_segment_beyond_the_coarse_march_falls_back_to_a_cold_one(monkeypatch) -> None:
+    """A warm evaluation whose q > q_max segment reaches past the points its coarse march covered (here the
+    last evaluation's segment end made to lie before this profile's) marches the coarse levels everywhere,
+    as a cold one: the same J within the solver's tolerance (not only within WARM_J_TOLERANCE)."""
+    start, m_start = _start("launch")
+    (a, ap), (b, bp) = list(PINNED["launch"])[:2]
+    replan = payload.Replan()
+    payload.evaluate(payload.build_profile(start, TARGETS, a, ap), MODEL, m_start, TARGETS, replan)
+    assert replan.path[4] > 3  # the launch profile crosses the q boundary
+    coarse = _coarse_points(monkeypatch)
+    for segment_end in (-1, 0, replan.path[4] - payload.COARSE_SEGMENT_MARGIN - 2):
+        replan.path = (*replan.path[:4], segment_end)
+        replan.evaluations.clear()
+        coarse.clear()
+        prof = payload.build_profile(start, TARGETS, b, bp)
+        ev = payload.evaluate(prof, MODEL, m_start, TARGETS, replan)
+        assert coarse[-1] == ev.v.size  # the fallback: the coarse march on every point
+        assert ev.J == pytest.approx(PINNED["launch"][(b, bp)][0], rel=1e-9)
+
