@@ -38,6 +38,9 @@ COARSE_PATH_MARGIN = (0.85, 1.15)
 #: the refined levels bracket the marched mass by +-6%: close enough that interpolating V_dot between
 #: them costs < 1e-4 in J (tests), wide enough to hold the re-marched mass
 MASS_BRACKET = (0.94, 1.0, 1.06)
+#: warm without a q segment, one refinement pass is the evaluation when its path stays within this fraction of the
+#: last evaluation's path it bracketed (J moves by ~3e-5 times that change: <= 5e-8, docs/replan-evaluation.md)
+SINGLE_PASS_PATH_CHANGE = 1e-3
 #: warm (``Replan.path``), the coarse march runs this many grid points past the end of the last evaluation's
 #: q boundary segment, where the first refinement brackets it (J depends on it there: docs/replan-evaluation.md)
 COARSE_SEGMENT_MARGIN = 3
@@ -438,7 +441,8 @@ def _evaluate_many(profiles: list[Profile], model: OnboardModel, m_start: float,
     ab = [(math.nan, math.nan, math.nan)] * n_prof  # (V_A, V_B, gamma_c) per profile
     passes = 0
     while passes < 2:  # the second pass re-marches with A-B found at the refined mass
-        last_pass = passes == 1
+        # warm without a q segment: one pass, if the path it marches stays close to the last one bracketed
+        last_pass = passes == 1 or end == 0
         fine = np.maximum(mass[:, None, :] * bracket, floor)
         guess = np.concatenate([_vdot_between_levels(lv, sv, fine[:, :, cols]) for lv, sv, cols in levels], axis=2)
         guess = np.where(np.isnan(guess), t_fine.reshape(fine.shape) / fine, guess).ravel()  # not solved: cold
@@ -451,7 +455,7 @@ def _evaluate_many(profiles: list[Profile], model: OnboardModel, m_start: float,
         else:
             exact_q, gamma_i = dynamic_pressure_and_gamma(model, air, v_all, hp.ravel(), vdot[middle])
         exact_q, gamma_i = exact_q.reshape(n_prof, n), gamma_i.reshape(n_prof, n)
-        if not last_pass and end < n:
+        if passes == 0 and end < n:
             over = exact_q > q_max
             if over[:, max(end - 1, 0):].any():
                 # a q boundary segment (or its next point) where the first refinement did not bracket the
@@ -482,7 +486,9 @@ def _evaluate_many(profiles: list[Profile], model: OnboardModel, m_start: float,
             next_mass.append(m_p)
             vdots.append(vdot_p)
         mass, vdot = np.stack(next_mass), np.stack(vdots)
-        passes += 1
+        passes = 2 if last_pass else 1
+        if end == 0 and passes == 2 and float(np.abs(mass / fine[:, 1] - 1.0).max()) > SINGLE_PASS_PATH_CHANGE:
+            passes = 1  # the path moved from the one bracketed: the second pass too
     if replan is not None:
         over = np.flatnonzero(exact_q[0] > q_max)
         replan.path = (v, mass[0], fine[0:1], solved[0:1], int(over[-1]) if over.size else -1)
