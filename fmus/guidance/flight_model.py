@@ -488,22 +488,26 @@ def q_boundary_flight(model: OnboardModel, v: np.ndarray, m: np.ndarray, gamma_c
     """Flight along q = q_max with gamma_i held at gamma_ic, Eqs. (20)-(25).
 
     Returns h, h', Vdot, gamma_e, theta_T, T. Eqs. (24) and (25) are solved together in
-    closed form: T cos(theta_T - gamma) = X and T sin(theta_T - gamma) = Y.
+    closed form: T cos(theta_T - gamma) = X and T sin(theta_T - gamma) = Y. Only theta_T and T
+    depend on the mass: ``m`` may have more dimensions than ``v`` (e.g. trial masses by row),
+    broadcast against the rest, which is computed once per velocity.
     """
     v = np.asarray(v, dtype=float)
     gc = np.broadcast_to(np.asarray(gamma_c, dtype=float), v.shape)
-    vh = v * np.cos(gc) - model.v_surface
-    vv = v * np.sin(gc)
+    cos_gc, sin_gc = np.cos(gc), np.sin(gc)
+    vh = v * cos_gc - model.v_surface
+    vv = v * sin_gc
     ve = np.sqrt(vh * vh + vv * vv)
     h = q_boundary_altitude(model, ve, q_max)  # Eq. (20)
     rho = atmosphere.density_array(h, model.rho0, model.beta)
-    hp = -rho / (model.beta * q_max) * (vh * np.cos(gc) + v * np.sin(gc) ** 2)  # Eq. (21)
-    vdot = v * np.sin(gc) / np.where(np.abs(hp) > 1e-12, hp, 1e-12)  # Eq. (22)
-    ge = np.arcsin(np.clip(v * np.sin(gc) / ve, -1.0, 1.0))  # Eq. (23)
+    hp = -rho / (model.beta * q_max) * (vh * cos_gc + v * sin_gc ** 2)  # Eq. (21)
+    vdot = v * sin_gc / np.where(np.abs(hp) > 1e-12, hp, 1e-12)  # Eq. (22)
+    ge = np.arcsin(np.clip(v * sin_gc / ve, -1.0, 1.0))  # Eq. (23)
     _, lift, drag = model.aero_forces(h, ve)
     dg = ge - gc
-    x = m * vdot + drag * np.cos(dg) + lift * np.sin(dg) + m * model.gravity(h) * np.sin(gc)  # Eq. (24)
-    y = drag * np.sin(dg) - lift * np.cos(dg) + m * model.normal_gravity(h, v) * np.cos(gc)  # Eq. (25)
+    cos_dg, sin_dg = np.cos(dg), np.sin(dg)
+    x = m * vdot + drag * cos_dg + lift * sin_dg + m * model.gravity(h) * sin_gc  # Eq. (24)
+    y = drag * sin_dg - lift * cos_dg + m * model.normal_gravity(h, v) * cos_gc  # Eq. (25)
     thrust = np.hypot(x, y)
     theta = gc + np.arctan2(y, x)
     return h, hp, vdot, ge, theta, thrust

@@ -475,8 +475,7 @@ def _evaluate_many(profiles: list[Profile], model: OnboardModel, m_start: float,
                 ib = n - 1 - int(np.argmax(over[::-1]))
                 g_c = float(gamma_i[p, ia])
                 seg = slice(ia, ib + 1)
-                _, hp_q, vdot_q, _, _, t_q = q_boundary_flight(model, np.broadcast_to(v[seg], (3, ib + 1 - ia)),
-                                                               fine[p, :, seg], g_c, q_max)
+                _, hp_q, vdot_q, _, _, t_q = q_boundary_flight(model, v[seg], fine[p, :, seg], g_c, q_max)
                 ok = np.all((hp_q > 0) & (vdot_q > 0) & (t_q <= model.thrust), axis=0)
                 m_vdot[p, :, seg] = np.where(ok, fine[p, :, seg] * vdot_q, m_vdot[p, :, seg])
                 thrust[p, seg] = np.where(ok, t_q[1], model.thrust)  # the throttled thrust of Eq. (25)
