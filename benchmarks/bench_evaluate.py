@@ -14,7 +14,9 @@ fresh ``payload.Replan`` (so the warm starts are those of the re-plan) and timed
   (not evaluated before in the re-plan: ``best_start``'s candidates; each SIGNUM step's profile with
   its two penalty differences; a penalty difference alone); ``batches`` and ``profiles`` count
   those that evaluated something;
-- ``all batches``: the replay of every batch of the re-plan (the evaluation part of its wall time).
+- ``all batches``: the replay of every batch of the re-plan (the evaluation part of its wall time);
+- ``fastest``: the sum over the batches that evaluated something of each one's fastest replay (less
+  disturbed by other processes than the median), and ``ms/profile`` that divided by ``profiles``.
 
 ``--scaling`` adds the time of one batch of k = 1, 2, 3, 5, 9 new profiles (SIGNUM-like neighbours of the
 launch optimum, in a Replan warmed by one evaluation), which says what a profile costs once the batch's
@@ -35,6 +37,7 @@ import argparse
 import copy
 import dataclasses
 import json
+import math
 import os
 import pickle
 import statistics
@@ -155,21 +158,24 @@ def main(argv: list[str] | None = None) -> int:
     print(f"payload evaluation of {Path(payload.__file__).resolve().parents[2]}, vehicle {args.vehicle}, "
           f"median of {args.repeat} replays")
     print(f"  {'case':15s} {'batches':>7s} {'profiles':>8s} {'batch of 1 ms':>13s} {'batch of 3 ms':>13s} "
-          f"{'all batches ms':>14s}")
+          f"{'all batches ms':>14s} {'fastest ms':>13s} {'ms/profile':>9s}")
     dumped: dict[str, list] = {}
     for name, batches in recorded.items():
         per_size: dict[int, list[float]] = {1: [], 3: []}
         totals = []
+        fastest = [math.inf] * len(batches)
         for _ in range(args.repeat):
             times, evaluations, new = replay(model, batches)
             totals.append(sum(times))
+            fastest = [min(f, t) for f, t in zip(fastest, times)]
             for k, t in zip(new, times):
                 if k in per_size:
                     per_size[k].append(t)
+        least = sum(f for f, k in zip(fastest, new) if k)  # robust to the other sessions' load
         dumped[name] = [(ev.J, ev.penalty, ev.feasible) for ev in evaluations]
         med = {k: (f"{1e3 * statistics.median(v):13.2f}" if v else f"{'-':>13s}") for k, v in per_size.items()}
         print(f"  {name:15s} {sum(k > 0 for k in new):7d} {sum(new):8d} {med[1]} {med[3]} "
-              f"{1e3 * statistics.median(totals):14.1f}")
+              f"{1e3 * statistics.median(totals):14.1f} {1e3 * least:13.1f} {1e3 * least / max(sum(new), 1):9.2f}")
     print(f"  (load average {' '.join(f'{x:.2f}' for x in os.getloadavg())})")
     if args.scaling:
         scaling(model, settings, pad, args.repeat)
