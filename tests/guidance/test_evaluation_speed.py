@@ -8,6 +8,7 @@ against their plain forms.
 """
 from __future__ import annotations
 
+import math
 import sys
 from pathlib import Path
 
@@ -286,3 +287,44 @@ def test_q_segment_beyond_the_coarse_march_falls_back_to_a_cold_one(monkeypatch)
         assert coarse[-1] == ev.v.size  # the fallback: the coarse march on every point
         assert ev.J == pytest.approx(PINNED["launch"][(b, bp)][0], rel=1e-9)
 
+
+
+def _refinement_solves(monkeypatch) -> list[int]:
+    """The sizes of the quasi-steady solves without V gamma_dot (coarse and refinement) that follow."""
+    sizes: list[int] = []
+    solve = payload.solve_flat
+
+    def counted(*args, **kwargs):
+        if kwargs.get("hpp") is None and (len(args) < 7 or args[6] is None):
+            sizes.append(args[2].size)
+        return solve(*args, **kwargs)
+
+    monkeypatch.setattr(payload, "solve_flat", counted)
+    return sizes
+
+
+@pytest.mark.parametrize("far, passes", [(False, 1), (True, 2)])
+def test_one_refinement_pass_only_while_the_path_stays_close(far: bool, passes: int, monkeypatch) -> None:
+    """Past V_1 (no q segment) a warm evaluation is one refinement pass bracketing the last path when its
+    path stays within SINGLE_PASS_PATH_CHANGE of it (a penalty difference's neighbour), two when it moves
+    further (a SIGNUM step to (80,000 m, 10 s)): J within WARM_J_TOLERANCE of a cold evaluation either way,
+    and for the far profile one pass alone would not be (the criterion is what keeps the shortcut accurate)."""
+    start, m_start = _start("past V_1")
+    h1, h1p = (80_000.0, 10.0) if far else (72_075.9 + payload.PENALTY_DIFFERENCE_FRACTION * TARGETS.step_h1, 5.0)
+    cold = payload.evaluate(payload.build_profile(start, TARGETS, h1, h1p), MODEL, m_start, TARGETS).J
+
+    def warm(threshold: float) -> tuple[float, int]:
+        monkeypatch.setattr(payload, "SINGLE_PASS_PATH_CHANGE", threshold)
+        replan = payload.Replan()
+        payload.evaluate(payload.build_profile(start, TARGETS, 72_075.9, 5.0), MODEL, m_start, TARGETS, replan)
+        sizes = _refinement_solves(monkeypatch)
+        ev = payload.evaluate(payload.build_profile(start, TARGETS, h1, h1p), MODEL, m_start, TARGETS, replan)
+        monkeypatch.undo()
+        return ev.J, len(sizes)
+
+    j, solves = warm(payload.SINGLE_PASS_PATH_CHANGE)
+    assert solves == passes  # no coarse march: the refinement passes only
+    assert abs(j - cold) <= WARM_J_TOLERANCE
+    if far:
+        j_one, one = warm(math.inf)
+        assert one == 1 and abs(j_one - cold) > WARM_J_TOLERANCE
