@@ -383,9 +383,10 @@ def evaluate(profile: Profile, model: OnboardModel, m_start: float, targets: Tar
     With ``replan`` a profile already evaluated in it is not evaluated again, the solves start
     from the last solutions, and the first march covers only the grid points up to a few past
     the last evaluation's q > q_max segment (none if it had none): beyond them the first
-    bracket is centred on the last evaluation's path, which moves J by < 1e-7 (tests; on the
-    segment J depends on the first march's path, so there a profile whose segment reaches
-    further is marched everywhere).
+    bracket is centred on the last evaluation's path (on the segment J depends on the first
+    march's path, so a profile whose segment reaches further is marched everywhere). Without
+    a segment one bracketed march is the evaluation if its path stays within
+    SINGLE_PASS_PATH_CHANGE of the bracketed one. Both move J by < 1e-7 (tests).
     """
     if replan is not None:
         key = (profile, m_start, targets)
@@ -441,8 +442,9 @@ def _evaluate_many(profiles: list[Profile], model: OnboardModel, m_start: float,
     ab = [(math.nan, math.nan, math.nan)] * n_prof  # (V_A, V_B, gamma_c) per profile
     passes = 0
     while passes < 2:  # the second pass re-marches with A-B found at the refined mass
+        first = passes == 0
         # warm without a q segment: one pass, if the path it marches stays close to the last one bracketed
-        last_pass = passes == 1 or end == 0
+        last_pass = not first or end == 0
         fine = np.maximum(mass[:, None, :] * bracket, floor)
         guess = np.concatenate([_vdot_between_levels(lv, sv, fine[:, :, cols]) for lv, sv, cols in levels], axis=2)
         guess = np.where(np.isnan(guess), t_fine.reshape(fine.shape) / fine, guess).ravel()  # not solved: cold
@@ -455,7 +457,7 @@ def _evaluate_many(profiles: list[Profile], model: OnboardModel, m_start: float,
         else:
             exact_q, gamma_i = dynamic_pressure_and_gamma(model, air, v_all, hp.ravel(), vdot[middle])
         exact_q, gamma_i = exact_q.reshape(n_prof, n), gamma_i.reshape(n_prof, n)
-        if passes == 0 and end < n:
+        if first and end < n:
             over = exact_q > q_max
             if over[:, max(end - 1, 0):].any():
                 # a q boundary segment (or its next point) where the first refinement did not bracket the
@@ -486,7 +488,7 @@ def _evaluate_many(profiles: list[Profile], model: OnboardModel, m_start: float,
             vdots.append(vdot_p)
         mass, vdot = np.stack(next_mass), np.stack(vdots)
         passes = 2 if last_pass else 1
-        if end == 0 and passes == 2 and float(np.abs(mass / fine[:, 1] - 1.0).max()) > SINGLE_PASS_PATH_CHANGE:
+        if first and end == 0 and float(np.abs(mass / fine[:, 1] - 1.0).max()) > SINGLE_PASS_PATH_CHANGE:
             passes = 1  # the path moved from the one bracketed: the second pass too
     if replan is not None:
         over = np.flatnonzero(exact_q[0] > q_max)
