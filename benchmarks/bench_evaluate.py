@@ -14,7 +14,9 @@ fresh ``payload.Replan`` (so the warm starts are those of the re-plan) and timed
   (not evaluated before in the re-plan: ``best_start``'s candidates; each SIGNUM step's profile with
   its two penalty differences; a penalty difference alone); ``batches`` and ``profiles`` count
   those that evaluated something;
-- ``all batches``: the replay of every batch of the re-plan (the evaluation part of its wall time).
+- ``all batches``: the replay of every batch of the re-plan (the evaluation part of its wall time);
+- ``fastest``: the sum over the batches that evaluated something of each one's fastest replay (less
+  disturbed by other processes than the median), and ``ms/profile`` that divided by ``profiles``.
 
 ``--scaling`` adds the time of one batch of k = 1, 2, 3, 5, 9 new profiles (SIGNUM-like neighbours of the
 launch optimum, in a Replan warmed by one evaluation), which says what a profile costs once the batch's
@@ -22,7 +24,8 @@ fixed part is paid.
 
 ``--dump FILE`` writes every replayed profile's (J, penalty, feasible) to a JSON file;
 ``--compare FILE`` reads such a file (e.g. made with ``--tree`` on an older checkout) and prints the
-largest relative change of J and the largest absolute change of the penalty, profile by profile.
+largest change of J (absolute and relative), of the penalty and of the cost J - penalty, profile by profile,
+per re-plan and over all of them.
 ``--batches FILE`` replays the batches pickled in FILE (recorded and written there if it does not exist),
 so that two checkouts evaluate the same profiles (L-BFGS-B's path, unlike SIGNUM's lattice, moves
 with any change of J in the last digits). ``--tree DIR`` times the ``fmus`` package of another
@@ -34,6 +37,7 @@ import argparse
 import copy
 import dataclasses
 import json
+import math
 import os
 import pickle
 import statistics
@@ -112,6 +116,18 @@ def scaling(model, settings, pad, repeat: int) -> None:
         print(f"    k = {k}: {med:6.2f} ms ({med / k:5.2f} ms per profile)")
 
 
+def _print_changes(label: str, pairs: list) -> None:
+    """The largest changes of J (absolute and relative), of the penalty and of the cost J - penalty
+    between (J, penalty, feasible) rows of a reference and of this run."""
+    dj = max(abs(b[0] - a[0]) for a, b in pairs)
+    dj_rel = max(abs(b[0] - a[0]) / abs(a[0]) for a, b in pairs)
+    dp = max(abs(b[1] - a[1]) for a, b in pairs)
+    dc = max(abs((b[0] - b[1]) - (a[0] - a[1])) for a, b in pairs)
+    flips = sum(a[2] != b[2] for a, b in pairs)
+    print(f"  {label}: {len(pairs)} profiles, max |dJ| = {dj:.2e} (|dJ|/J {dj_rel:.2e}), "
+          f"max |d penalty| = {dp:.2e}, max |d cost| = {dc:.2e}, feasibility changed: {flips}")
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--repeat", type=int, default=7)
@@ -142,21 +158,24 @@ def main(argv: list[str] | None = None) -> int:
     print(f"payload evaluation of {Path(payload.__file__).resolve().parents[2]}, vehicle {args.vehicle}, "
           f"median of {args.repeat} replays")
     print(f"  {'case':15s} {'batches':>7s} {'profiles':>8s} {'batch of 1 ms':>13s} {'batch of 3 ms':>13s} "
-          f"{'all batches ms':>14s}")
+          f"{'all batches ms':>14s} {'fastest ms':>13s} {'ms/profile':>9s}")
     dumped: dict[str, list] = {}
     for name, batches in recorded.items():
         per_size: dict[int, list[float]] = {1: [], 3: []}
         totals = []
+        fastest = [math.inf] * len(batches)
         for _ in range(args.repeat):
             times, evaluations, new = replay(model, batches)
             totals.append(sum(times))
+            fastest = [min(f, t) for f, t in zip(fastest, times)]
             for k, t in zip(new, times):
                 if k in per_size:
                     per_size[k].append(t)
+        least = sum(f for f, k in zip(fastest, new) if k)  # robust to the other sessions' load
         dumped[name] = [(ev.J, ev.penalty, ev.feasible) for ev in evaluations]
         med = {k: (f"{1e3 * statistics.median(v):13.2f}" if v else f"{'-':>13s}") for k, v in per_size.items()}
         print(f"  {name:15s} {sum(k > 0 for k in new):7d} {sum(new):8d} {med[1]} {med[3]} "
-              f"{1e3 * statistics.median(totals):14.1f}")
+              f"{1e3 * statistics.median(totals):14.1f} {1e3 * least:13.1f} {1e3 * least / max(sum(new), 1):9.2f}")
     print(f"  (load average {' '.join(f'{x:.2f}' for x in os.getloadavg())})")
     if args.scaling:
         scaling(model, settings, pad, args.repeat)
@@ -164,13 +183,12 @@ def main(argv: list[str] | None = None) -> int:
         args.dump.write_text(json.dumps(dumped))
     if args.compare:
         ref = json.loads(args.compare.read_text())
+        everything: list = []
         for name, rows in dumped.items():
             pairs = list(zip(ref[name], rows))
-            dj = max(abs(b[0] - a[0]) / abs(a[0]) for a, b in pairs)
-            dp = max(abs(b[1] - a[1]) for a, b in pairs)
-            flips = sum(a[2] != b[2] for a, b in pairs)
-            print(f"  {name:15s} vs {args.compare.name}: {len(pairs)} profiles, max |dJ|/J = {dj:.2e}, "
-                  f"max |d penalty| = {dp:.2e}, feasibility changed: {flips}")
+            everything += pairs
+            _print_changes(f"{name:15s} vs {args.compare.name}", pairs)
+        _print_changes(f"{'all':15s} vs {args.compare.name}", everything)
     return 0
 
 
