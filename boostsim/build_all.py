@@ -5,7 +5,9 @@ decides whether it is up to date (``inputs``), the targets it needs first (``nee
 ``make`` function. :func:`build` walks :data:`TARGETS` in dependency order; a target is skipped
 when its output exists and the hash of its inputs, of the outputs of the targets it needs and of
 its ``salt`` equals the one recorded in ``<build>/.boostsim-build.json`` by its last build (and the
-output still has the recorded hash). ``force=True`` rebuilds everything.
+output still has the recorded hash). ``force=True`` rebuilds everything. A :class:`Salt` (the tool
+versions of the built-in targets) is computed only when a target that has it is checked, and the
+Python one is kept in the state file while nothing it was read from has changed.
 
 Adding a target (e.g. another guidance FMU and a second system)::
 
@@ -36,6 +38,7 @@ from typing import Callable, Iterable, Mapping, Optional, Sequence, Union
 PathLike = Union[str, os.PathLike]
 ROOT = Path(__file__).resolve().parent.parent
 STATE_FILE = ".boostsim-build.json"
+SALTS_KEY = "(salts)"  # the state's record of cached salts, beside the targets' records
 _SKIP_DIRS = {"__pycache__", ".pytest_cache", ".git"}
 _SKIP_SUFFIXES = (".pyc", ".pyo")
 
@@ -48,7 +51,7 @@ class Target:
     inputs: Callable[[], Iterable[Path]]  # files whose content decides whether to rebuild
     make: Callable[[Path, dict[str, Path]], Path]
     needs: Sequence[str] = ()
-    salt: str = ""  # e.g. tool versions: part of the hash
+    salt: "SaltLike" = ""  # e.g. tool versions: part of the hash (a Salt: computed when checked)
     description: str = ""
 
 
@@ -79,18 +82,103 @@ def _file_hash(path: Path) -> str:
     return hashlib.sha256(path.read_bytes()).hexdigest()
 
 
-@functools.lru_cache(maxsize=None)  # once per process: every Python FMU target has the same one
-def _python_salt() -> str:
-    """Interpreter and the packages baked into a Python FMU (their versions are recorded in it)."""
-    from importlib.metadata import PackageNotFoundError, version
+@dataclass(frozen=True)
+class Salt:
+    """A salt computed only when a target that has it is checked (not when the registry is defined).
 
-    parts = [sys.version.split()[0], sys.executable]
-    for pkg in ("pythonfmu", "numpy", "scipy"):
+    ``compute(versions)`` returns it; ``versions("numpy", ...)`` gives ``["numpy=2.4.6", ...]`` (or
+    ``numpy=missing``), read with ``importlib.metadata`` (~30 ms with its import) or taken from the
+    build state's record while nothing they were read from has changed (:func:`_fingerprint`).
+    """
+
+    name: str
+    compute: Callable[[Callable[..., list[str]]], str]
+
+
+SaltLike = Union[str, Salt]
+
+
+def _stat_key(path: str) -> Optional[list[int]]:
+    try:
+        st = os.stat(path)
+    except OSError:
+        return None
+    return [st.st_mtime_ns, st.st_ctime_ns, st.st_size, st.st_ino, st.st_dev]
+
+
+#: a fingerprinted file changed this recently may still change within its timestamp's granularity
+_RACY_NS = 2_000_000_000
+
+
+def _fingerprint(files: Sequence[str]) -> Optional[list]:
+    """What ``importlib.metadata``'s version look-ups depend on: the interpreter, ``sys.path`` and the
+    state of each of its folders (installing, upgrading or removing a package adds or removes an entry
+    there, which changes the folder's mtime), the metadata files the versions were read from. ``None``:
+    not safely cacheable (a distribution finder besides the standard path finder, or a file changed in
+    the last 2 s, whose next change could hide in its timestamp's granularity)."""
+    import importlib.machinery
+    import time
+
+    finders = [f for f in sys.meta_path if hasattr(f, "find_distributions")]
+    if finders != [importlib.machinery.PathFinder]:
+        return None
+    stats = [_stat_key(p or ".") for p in sys.path] + [_stat_key(f) for f in files]
+    recent = time.time_ns() - _RACY_NS
+    if any(st is not None and max(st[0], st[1]) >= recent for st in stats):
+        return None
+    return [sys.version, sys.executable, list(sys.path), list(files), stats]
+
+
+@functools.lru_cache(maxsize=None)  # once per process
+def _read_versions(packages: tuple[str, ...]) -> tuple[tuple[str, ...], Optional[tuple[str, ...]]]:
+    """``("pkg=version", ...)`` and the metadata files read (``None``: some not from a folder)."""
+    from importlib.metadata import PackageNotFoundError, distribution
+
+    found: list[str] = []
+    files: Optional[list[str]] = []
+    for pkg in packages:
         try:
-            parts.append(f"{pkg}={version(pkg)}")
+            dist = distribution(pkg)
         except PackageNotFoundError:
-            parts.append(f"{pkg}=missing")
-    return " ".join(parts)
+            found.append(f"{pkg}=missing")  # its later installation changes a sys.path folder
+            continue
+        found.append(f"{pkg}={dist.version}")
+        where = getattr(dist, "_path", None)  # the .dist-info folder of a PathDistribution
+        if files is not None and isinstance(where, Path):
+            files += [str(where), str(where / "METADATA"), str(where / "PKG-INFO")]
+        else:
+            files = None  # metadata from elsewhere (a zip, another finder): not cached
+    return tuple(found), (tuple(files) if files is not None else None)
+
+
+def _salt_value(salt: SaltLike, cache: dict) -> tuple[str, bool]:
+    """``(salt, whether cache changed)``; ``cache`` is the build state's record of package versions."""
+    if isinstance(salt, str):
+        return salt, False
+    changed = False
+
+    def versions(*packages: str) -> list[str]:
+        nonlocal changed
+        key = " ".join(packages)
+        rec = cache.get(key)
+        if (isinstance(rec, dict) and isinstance(rec.get("files"), list) and isinstance(rec.get("versions"), list)
+                and rec.get("fingerprint") is not None and _fingerprint(rec["files"]) == rec["fingerprint"]):
+            return list(rec["versions"])
+        found, files = _read_versions(packages)
+        fp = _fingerprint(files) if files is not None else None
+        if fp is None:
+            changed |= cache.pop(key, None) is not None
+        else:
+            cache[key] = {"versions": list(found), "files": list(files), "fingerprint": fp}
+            changed = True
+        return list(found)
+
+    return salt.compute(versions), changed
+
+
+#: the Python FMUs': the interpreter and the packages baked into a Python FMU (their versions are recorded in it)
+PYTHON_SALT = Salt("python", lambda versions: " ".join([sys.version.split()[0], sys.executable,
+                                                         *versions("pythonfmu", "numpy", "scipy")]))
 
 
 def python_fmu_target(name: str, script: PathLike, package: PathLike = ROOT / "fmus",
@@ -111,7 +199,7 @@ def python_fmu_target(name: str, script: PathLike, package: PathLike = ROOT / "f
         extra_inputs = (*extra_inputs, ROOT / "boostsim" / "standalone.py")
     return Target(name, inputs=lambda: files_under(script, package, ROOT / "boostsim" / "build.py",
                                                     ROOT / "boostsim" / "fmi_shim.c", *extra_inputs),
-                  make=make, salt=_python_salt(), description=f"FMU from {script.relative_to(ROOT) if script.is_relative_to(ROOT) else script}")
+                  make=make, salt=PYTHON_SALT, description=f"FMU from {script.relative_to(ROOT) if script.is_relative_to(ROOT) else script}")
 
 
 def bound_files(ssd: PathLike) -> list[Path]:
@@ -149,11 +237,12 @@ def ssp_target(name: str, ssd: PathLike, fmus: Mapping[str, str]) -> Target:
 
 
 @functools.lru_cache(maxsize=None)  # once per process (it runs `cc --version`)
-def _c_salt() -> str:
-    """The C compiler (path and ``--version``) and fmpy (its FMI 2.0 headers are compiled in)."""
+def _c_compiler() -> str:
+    """The C compiler's path and ``--version``'s first line. Never cached across processes: ``cc`` may
+    be a wrapper (ccache, an alternatives script) whose ``--version`` comes from another compiler that
+    no fingerprint of ``cc`` would see change."""
     import shutil
     import subprocess
-    from importlib.metadata import PackageNotFoundError, version
 
     cc = os.environ.get("CC") or shutil.which("cc") or shutil.which("gcc") or "none"
     try:
@@ -161,11 +250,12 @@ def _c_salt() -> str:
         cc_version = cc_version.splitlines()[0] if cc_version else ""
     except (OSError, subprocess.SubprocessError):
         cc_version = "unavailable"
-    try:
-        fmpy_version = version("fmpy")
-    except PackageNotFoundError:
-        fmpy_version = "missing"
-    return f"cc={cc} ({cc_version}) fmpy={fmpy_version} SOURCE_DATE_EPOCH={os.environ.get('SOURCE_DATE_EPOCH', '')}"
+    return f"cc={cc} ({cc_version})"
+
+
+#: the C FMUs': the compiler and fmpy (its FMI 2.0 headers are compiled in)
+C_SALT = Salt("c", lambda versions: f"{_c_compiler()} {versions('fmpy')[0]} "
+                                     f"SOURCE_DATE_EPOCH={os.environ.get('SOURCE_DATE_EPOCH', '')}")
 
 
 def c_guidance_target(name: str = "GuidanceC.fmu", fmi3: bool = False) -> Target:
@@ -189,7 +279,7 @@ def c_guidance_target(name: str = "GuidanceC.fmu", fmi3: bool = False) -> Target
 
     return Target(name, inputs=lambda: files_under(sources, table, ROOT / "fmus" / "common" / "units.py",
                                                   ROOT / "boostsim" / "build_c.py"),
-                  make=make, salt=_c_salt(),
+                  make=make, salt=C_SALT,
                   description=f"FMU{' (FMI 3.0)' if fmi3 else ''} from fmus/guidance_c (C compiler)")
 
 
@@ -258,9 +348,24 @@ def build(out_dir: PathLike = "build", targets: Optional[Iterable[str]] = None, 
     state = _load_state(state_path)
     outcomes: list[Outcome] = []
     outputs: dict[str, Path] = {}
+    salts = state.get(SALTS_KEY)
+    if not isinstance(salts, dict):
+        salts = state[SALTS_KEY] = {}
+
+    def save_state() -> None:
+        tmp = state_path.with_name(state_path.name + ".tmp")
+        tmp.write_text(json.dumps(state, indent=1, sort_keys=True) + "\n")
+        os.replace(tmp, state_path)
+
     for target in _ordered(list(registry if registry is not None else TARGETS), targets):
         deps = {d: outputs[d] for d in target.needs}
-        h = hashlib.sha256(target.salt.encode())
+        salt, recorded = _salt_value(target.salt, salts)
+        if recorded:
+            try:
+                save_state()
+            except OSError:
+                pass  # a read-only build folder: the salt is computed again next time
+        h = hashlib.sha256(salt.encode())
         for f in target.inputs():
             f = Path(f)
             real = f.resolve()  # (once: ~40 us a file, a few hundred files per check)
@@ -279,9 +384,7 @@ def build(out_dir: PathLike = "build", targets: Optional[Iterable[str]] = None, 
             path = Path(target.make(out_dir, deps))
             outcome = Outcome(target.name, path, True, time.perf_counter() - t0)
             state[target.name] = {"inputs": key, "output": _file_hash(path)}
-            tmp = state_path.with_name(state_path.name + ".tmp")
-            tmp.write_text(json.dumps(state, indent=1, sort_keys=True) + "\n")
-            os.replace(tmp, state_path)
+            save_state()
         outputs[target.name] = outcome.path
         outcomes.append(outcome)
         if report is not None:

@@ -257,7 +257,8 @@ def _system_path(args: argparse.Namespace) -> "Path | int":
         from .ssp_package import PackageError
 
         try:
-            build(args.build_dir, report=lambda o: o.built and _report_build(o))
+            # what the default system needs (not the C FMUs: ~30 ms of checks and `cc --version`)
+            build(args.build_dir, targets=[DEFAULT_SYSTEM], report=lambda o: o.built and _report_build(o))
         except (BuildError, PackageError, OSError, ValueError) as e:
             print(f"error: build failed: {e}", file=sys.stderr)
             return EXIT_FAILED
