@@ -499,5 +499,29 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         return EXIT_INTERRUPTED
 
 
+def console() -> None:
+    """The ``boostsim`` command: :func:`main`, then the process ends without tearing the interpreter down.
+
+    Freeing every module and object at exit costs ~35-50 ms on this project's machine (numpy, fmpy,
+    lxml, rich, the engine), ~10 % of a C-guidance run. What a normal exit does that matters is done
+    first: the exit handlers run (temporary folders, multiprocessing) and stdout/stderr are flushed.
+    With other threads still running (a normal exit would wait for them) or a stream that cannot be
+    flushed (a closed pipe: Python's own message and exit code), the exit is the normal one."""
+    code = main()
+    import atexit
+    import threading
+
+    if threading.active_count() == 1:
+        atexit._run_exitfuncs()
+        try:
+            sys.stdout.flush()
+            sys.stderr.flush()
+        except (OSError, ValueError):
+            sys.exit(code)
+        if threading.active_count() == 1:
+            os._exit(code)
+    sys.exit(code)
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    console()
