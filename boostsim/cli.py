@@ -134,10 +134,16 @@ def _parser() -> argparse.ArgumentParser:
     ns.add_argument("--out", help="the .ssp to write (default: <FMU stem>.ssp)")
     ns.add_argument("--name", help="system name (default: the --out file's stem)")
     ns.add_argument("--build-dir", default="build", help="where Vehicle.fmu is built (default: build)")
-    from .regress import add_arguments as _regress_arguments
-
-    _regress_arguments(sub.add_parser("regress", help="re-run the regression cases, compare every signal "
-                                                      "with its reference in a tube (pyfunnel)"))
+    # (not from boostsim.regress: importing it costs ~20-30 ms of every command here)
+    g = sub.add_parser("regress", help="re-run the regression cases, compare every signal with its reference in a "
+                                       "tube (pyfunnel)")
+    g.add_argument("--cases", help="cases file (default: regression/cases.toml)")
+    g.add_argument("--tolerances", help="tolerances file (default: the cases file's, regression/tolerances.toml)")
+    g.add_argument("--out", default="out", help="report folder: <out>/regression/report.md (default: out)")
+    g.add_argument("--case", dest="only", action="append", metavar="NAME", help="only this case (repeatable)")
+    g.add_argument("--update", action="store_true", help="rewrite the references from fresh runs (on purpose)")
+    g.add_argument("--no-build", dest="build", action="store_false",
+                   help="do not build systems that are boostsim build targets")
     return p
 
 

@@ -67,7 +67,7 @@ from .runs import RunOutcome, _build_if_target, run_case  # noqa: F401
 
 __all__ = ["DEFAULT_CASES", "EXIT_FAILED", "EXIT_OK", "EXIT_USAGE", "META_KEY", "REFERENCE_FORMAT", "TOLERANCE_KEYS",
            "Case", "CaseResult", "Recording", "RegressError", "RunOutcome", "SignalResult", "Tolerance", "Tolerances",
-           "add_arguments", "bit_identical", "compare_case", "compare_signal", "load_cases", "main", "plot_signal",
+           "bit_identical", "compare_case", "compare_signal", "load_cases", "main", "plot_signal",
            "read_reference", "regress", "run_case", "write_reference", "write_report"]
 
 EXIT_OK, EXIT_FAILED, EXIT_USAGE = 0, 1, 2
@@ -157,23 +157,12 @@ def _is_target(system: Path) -> bool:
     return system.name in {t.name for t in TARGETS}
 
 
-def add_arguments(p: argparse.ArgumentParser) -> None:
-    """The options of ``boostsim regress`` (registered by :mod:`boostsim.cli`)."""
-    p.add_argument("--cases", default=str(DEFAULT_CASES), help=f"cases file (default: {DEFAULT_CASES})")
-    p.add_argument("--tolerances", help="tolerances file (default: the cases file's, regression/tolerances.toml)")
-    p.add_argument("--out", default="out", help="report folder: <out>/regression/report.md (default: out)")
-    p.add_argument("--case", dest="only", action="append", metavar="NAME", help="only this case (repeatable)")
-    p.add_argument("--update", action="store_true", help="rewrite the references from fresh runs (on purpose)")
-    p.add_argument("--no-build", dest="build", action="store_false",
-                   help="do not build systems that are boostsim build targets")
-
-
 def main(args: argparse.Namespace) -> int:
     """``boostsim regress``: exit 0 passed, 1 deviation or failed run, 2 bad input / missing reference."""
     argv = ["boostsim", "regress"] + sys.argv[2:] if len(sys.argv) > 1 and sys.argv[1] == "regress" else []
     command = " ".join(argv) if argv else "boostsim regress" + (" --update" if args.update else "")
     try:
-        return regress(Path(args.cases), Path(args.out), update=args.update, only=args.only,
+        return regress(Path(args.cases) if args.cases else DEFAULT_CASES, Path(args.out), update=args.update, only=args.only,
                        tolerances_path=Path(args.tolerances) if args.tolerances else None, build=args.build,
                        command=command)
     except RegressError as e:

@@ -1,5 +1,6 @@
-"""The ``boostsim`` command's exit (:func:`boostsim.cli.console`): it skips the interpreter's teardown but
-keeps what a normal exit does: the exit code, every line written (also into a pipe), the exit handlers."""
+"""What ``boostsim`` spends around a command, kept out: the interpreter's teardown (:func:`boostsim.cli.console`
+skips it but keeps what a normal exit does: the exit code, every line written, also into a pipe, the exit
+handlers) and imports a command does not need."""
 from __future__ import annotations
 
 import os
@@ -47,3 +48,11 @@ def test_a_run_writes_everything_into_a_pipe(tmp_path: Path, ssp: Path):
     lines = done.stdout.splitlines()
     assert lines[-1] == f"summary: {tmp_path / 'o' / 'summary.json'}"  # the last line, flushed
     assert (tmp_path / "o" / "summary.json").is_file() and mark.read_text() == "ran"
+
+
+def test_parsing_a_command_does_not_import_the_regress_package():
+    """Registering ``boostsim regress``'s options must not import it (~20-30 ms of every command)."""
+    probe = ("import sys; from boostsim.cli import _parser; _parser().parse_args(['regress', '--case', 'x']); "
+             "print(sorted(m for m in sys.modules if m.startswith('boostsim.regress')))")
+    done = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, check=True, timeout=60)
+    assert done.stdout.strip() == "[]"
