@@ -18,8 +18,9 @@ For each system (default: build/BoostAscent.ssp and build/BoostAscent-CGuidance.
   the re-plans' share of the loop), and writing (results file and summary).
 
 With ``--baseline TREE`` (another checkout with its own ``.venv/bin/boostsim`` and ``build/``) the
-whole-process runs alternate, repeat by repeat, between this ``--boostsim`` flying SSP and the
-baseline's boostsim flying ``TREE/build/<the same file name>``, so that both see the same machine load;
+whole-process runs (then the one-step runs, then the validations) alternate, repeat by repeat, between
+this ``--boostsim`` flying SSP and the baseline's boostsim flying ``TREE/build/<the same file name>``,
+so that both see the same machine load;
 the medians of both and their ratio are printed (before/after measured in one run, paired).
 
 With ``--ecos`` the same .ssp is also run by libcosim's ``cosim`` runner from ecospy if it is
@@ -82,22 +83,27 @@ def whole_process(boostsim: str, ssp: Path, repeat: int) -> tuple[list[float], l
     return walls, cpus, cosims
 
 
-def paired(boostsim: str, ssp: Path, baseline: Path, repeat: int) -> None:
-    """Whole-process ``boostsim run`` walls and CPU times, alternating this tree and the baseline's."""
+def paired(boostsim: str, ssp: Path, baseline: Path, repeat: int, what: str = "run") -> None:
+    """Whole-process walls and CPU times of ``what`` (``run``: ``boostsim run SSP --no-progress``; ``one-step``:
+    the same with ``--stop-time 0.1``; ``validate``: ``boostsim validate SSP``), alternating this tree and the
+    baseline's."""
     other = (str(baseline / ".venv" / "bin" / "boostsim"), baseline / "build" / ssp.name)
     times: dict[str, list[tuple[float, float]]] = {"this": [], "baseline": []}
     for _ in range(repeat):
         for label, (exe, system) in (("baseline", other), ("this", (boostsim, ssp))):
             out = Path(tempfile.mkdtemp(prefix="bench_mission_"))
+            cmd = [exe, "validate", str(system)] if what == "validate" else \
+                [exe, "run", str(system), "--no-progress", "--out", str(out)] + \
+                (["--stop-time", "0.1"] if what == "one-step" else [])
             try:
-                wall, cpu, done = timed_process([exe, "run", str(system), "--no-progress", "--out", str(out)])
+                wall, cpu, done = timed_process(cmd)
                 if done.returncode != 0:
-                    raise SystemExit(f"{exe} run {system} failed ({done.returncode}):\n{done.stderr}")
+                    raise SystemExit(f"{' '.join(cmd)} failed ({done.returncode}):\n{done.stderr}")
                 times[label].append((wall, cpu))
             finally:
                 shutil.rmtree(out, ignore_errors=True)
     med = {k: (statistics.median(w for w, _ in v), statistics.median(c for _, c in v)) for k, v in times.items()}
-    print(f"  paired with {baseline} (alternating, {repeat} each): baseline wall {med['baseline'][0]:.3f} s, "
+    print(f"  {what}, paired with {baseline} (alternating, {repeat} each): baseline wall {med['baseline'][0]:.3f} s, "
           f"CPU {med['baseline'][1]:.3f} s; this wall {med['this'][0]:.3f} s, CPU {med['this'][1]:.3f} s; "
           f"this/baseline wall {med['this'][0] / med['baseline'][0]:.2f}, CPU {med['this'][1] / med['baseline'][1]:.2f}")
 
@@ -227,7 +233,8 @@ def main(argv: list[str] | None = None) -> int:
                    help="the boostsim executable to time (default: next to this python)")
     p.add_argument("--ecos", action="store_true", help="also time ecospy's runner on the same .ssp")
     p.add_argument("--baseline", type=Path, metavar="TREE",
-                   help="another checkout (.venv/bin/boostsim, build/): whole-process runs alternating with it")
+                   help="another checkout (.venv/bin/boostsim, build/): whole-process runs, one-step runs and "
+                        "validations alternating with it")
     args = p.parse_args(argv)
     systems = args.ssp or [ROOT / "build" / "BoostAscent.ssp", ROOT / "build" / "BoostAscent-CGuidance.ssp"]
     for ssp in systems:
@@ -256,7 +263,8 @@ def main(argv: list[str] | None = None) -> int:
               f"{statistics.median(walls):.3f} s (min {min(walls):.3f}, max {max(walls):.3f}), "
               f"CPU median {statistics.median(cpus):.3f} s")
         if args.baseline is not None:
-            paired(args.boostsim, ssp, args.baseline, args.repeat)
+            for what in ("run", "one-step", "validate"):
+                paired(args.boostsim, ssp, args.baseline, args.repeat, what)
         first = one_step(args.boostsim, ssp, args.repeat)
         print(f"{ssp.name}: whole process of a one-step run (`--stop-time 0.1`: start-up to the first step, "
               f"the step, summary): wall median {statistics.median(f[0] for f in first):.3f} s, CPU median "
