@@ -88,7 +88,7 @@ def paired(boostsim: str, ssp: Path, baseline: Path, repeat: int, what: str = "r
     the same with ``--stop-time 0.1``; ``validate``: ``boostsim validate SSP``), alternating this tree and the
     baseline's."""
     other = (str(baseline / ".venv" / "bin" / "boostsim"), baseline / "build" / ssp.name)
-    times: dict[str, list[tuple[float, float]]] = {"this": [], "baseline": []}
+    times: dict[str, list[tuple[float, float, float]]] = {"this": [], "baseline": []}  # wall, CPU, wall - wall_s
     for _ in range(repeat):
         for label, (exe, system) in (("baseline", other), ("this", (boostsim, ssp))):
             out = Path(tempfile.mkdtemp(prefix="bench_mission_"))
@@ -99,13 +99,18 @@ def paired(boostsim: str, ssp: Path, baseline: Path, repeat: int, what: str = "r
                 wall, cpu, done = timed_process(cmd)
                 if done.returncode != 0:
                     raise SystemExit(f"{' '.join(cmd)} failed ({done.returncode}):\n{done.stderr}")
-                times[label].append((wall, cpu))
+                cosim = 0.0 if what == "validate" else float(json.loads((out / "summary.json").read_text())["wall_s"])
+                times[label].append((wall, cpu, wall - cosim))
             finally:
                 shutil.rmtree(out, ignore_errors=True)
-    med = {k: (statistics.median(w for w, _ in v), statistics.median(c for _, c in v)) for k, v in times.items()}
+    med = {k: [statistics.median(t[i] for t in v) for i in range(3)] for k, v in times.items()}
+    rest = "" if what == "validate" else \
+        (f"; the rest (wall less the co-simulation's wall_s): baseline {med['baseline'][2]:.3f} s, "
+         f"this {med['this'][2]:.3f} s")
     print(f"  {what}, paired with {baseline} (alternating, {repeat} each): baseline wall {med['baseline'][0]:.3f} s, "
           f"CPU {med['baseline'][1]:.3f} s; this wall {med['this'][0]:.3f} s, CPU {med['this'][1]:.3f} s; "
-          f"this/baseline wall {med['this'][0] / med['baseline'][0]:.2f}, CPU {med['this'][1] / med['baseline'][1]:.2f}")
+          f"this/baseline wall {med['this'][0] / med['baseline'][0]:.2f}, CPU {med['this'][1] / med['baseline'][1]:.2f}"
+          + rest)
 
 
 def one_step(boostsim: str, ssp: Path, repeat: int) -> list[tuple[float, float]]:
