@@ -6,8 +6,9 @@ decides whether it is up to date (``inputs``), the targets it needs first (``nee
 when its output exists and the hash of its inputs, of the outputs of the targets it needs and of
 its ``salt`` equals the one recorded in ``<build>/.boostsim-build.json`` by its last build (and the
 output still has the recorded hash). ``force=True`` rebuilds everything. A :class:`Salt` (the tool
-versions of the built-in targets) is computed only when a target that has it is checked, and the
-Python one is kept in the state file while nothing it was read from has changed.
+versions of the built-in targets) is computed only when a target that has it is checked; the package
+versions in it are kept in the state file while nothing they were read from has changed (the C
+compiler is asked once per process).
 
 Adding a target (e.g. another guidance FMU and a second system)::
 
