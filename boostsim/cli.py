@@ -134,10 +134,16 @@ def _parser() -> argparse.ArgumentParser:
     ns.add_argument("--out", help="the .ssp to write (default: <FMU stem>.ssp)")
     ns.add_argument("--name", help="system name (default: the --out file's stem)")
     ns.add_argument("--build-dir", default="build", help="where Vehicle.fmu is built (default: build)")
-    from .regress import add_arguments as _regress_arguments
-
-    _regress_arguments(sub.add_parser("regress", help="re-run the regression cases, compare every signal "
-                                                      "with its reference in a tube (pyfunnel)"))
+    # (not from boostsim.regress: importing it costs ~20-30 ms of every command here)
+    g = sub.add_parser("regress", help="re-run the regression cases, compare every signal with its reference in a "
+                                       "tube (pyfunnel)")
+    g.add_argument("--cases", help="cases file (default: regression/cases.toml)")
+    g.add_argument("--tolerances", help="tolerances file (default: the cases file's, regression/tolerances.toml)")
+    g.add_argument("--out", default="out", help="report folder: <out>/regression/report.md (default: out)")
+    g.add_argument("--case", dest="only", action="append", metavar="NAME", help="only this case (repeatable)")
+    g.add_argument("--update", action="store_true", help="rewrite the references from fresh runs (on purpose)")
+    g.add_argument("--no-build", dest="build", action="store_false",
+                   help="do not build systems that are boostsim build targets")
     return p
 
 
@@ -257,7 +263,8 @@ def _system_path(args: argparse.Namespace) -> "Path | int":
         from .ssp_package import PackageError
 
         try:
-            build(args.build_dir, report=lambda o: o.built and _report_build(o))
+            # what the default system needs (not the C FMUs: ~30 ms of checks and `cc --version`)
+            build(args.build_dir, targets=[DEFAULT_SYSTEM], report=lambda o: o.built and _report_build(o))
         except (BuildError, PackageError, OSError, ValueError) as e:
             print(f"error: build failed: {e}", file=sys.stderr)
             return EXIT_FAILED
@@ -498,5 +505,29 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         return EXIT_INTERRUPTED
 
 
+def console() -> None:
+    """The ``boostsim`` command: :func:`main`, then the process ends without tearing the interpreter down.
+
+    Freeing every module and object at exit costs ~35-50 ms on this project's machine (numpy, fmpy,
+    lxml, rich, the engine), ~10 % of a C-guidance run. What a normal exit does that matters is done
+    first: the exit handlers run (temporary folders, multiprocessing) and stdout/stderr are flushed.
+    With other threads still running (a normal exit would wait for them) or a stream that cannot be
+    flushed (a closed pipe: Python's own message and exit code), the exit is the normal one."""
+    code = main()
+    import atexit
+    import threading
+
+    if threading.active_count() == 1:
+        atexit._run_exitfuncs()
+        try:
+            sys.stdout.flush()
+            sys.stderr.flush()
+        except (OSError, ValueError):
+            sys.exit(code)
+        if threading.active_count() == 1:
+            os._exit(code)
+    sys.exit(code)
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    console()
