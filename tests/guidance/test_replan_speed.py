@@ -195,7 +195,9 @@ def test_newton_derivative_equals_central_differences(with_hpp: bool) -> None:
 
 
 def test_warm_started_evaluation_equals_a_cold_one() -> None:
-    """A Replan's warm starts and memo change J only within the solver tolerance."""
+    """A Replan's warm starts, memo and shortened coarse march (docs/replan-evaluation.md, session 5)
+    change J and the penalty only within 1e-7 (the evaluation's stated bound; 1e-4 is the optimiser's
+    tolerance)."""
     targets = bench_guidance.settings_0ffa4e1().targets()
     replan = payload.Replan()
     start = (MODEL.v_surface, 0.0, 0.0)
@@ -203,8 +205,9 @@ def test_warm_started_evaluation_equals_a_cold_one() -> None:
         prof = payload.build_profile(start, targets, h1, h1p)
         warm = payload.evaluate(prof, MODEL, MODEL.m0, targets, replan)
         cold = payload.evaluate(prof, MODEL, MODEL.m0, targets)
-        assert warm.J == pytest.approx(cold.J, rel=1e-9)
-        assert warm.penalty == pytest.approx(cold.penalty, rel=1e-7, abs=1e-12)
+        assert warm.J == pytest.approx(cold.J, abs=1e-7)
+        assert warm.penalty == pytest.approx(cold.penalty, abs=1e-7)
+        assert (warm.v_a, warm.v_b, warm.feasible) == (cold.v_a, cold.v_b, cold.feasible)
         assert payload.evaluate(prof, MODEL, MODEL.m0, targets, replan) is warm
 
 
@@ -249,16 +252,26 @@ def test_coarse_march_on_the_levels_it_reads_equals_all_levels() -> None:
     path, completed where the march reads more) gives the march of a solve on all five levels."""
     targets = bench_guidance.settings_0ffa4e1().targets()
     start = (MODEL.v_surface, 0.0, 0.0)
-    replan = payload.Replan()
-    payload.evaluate(payload.build_profile(start, targets, 30_000.0, 50.0), MODEL, MODEL.m0, targets, replan)
-    assert np.isnan(replan.coarse[2]).sum() == 0  # the first one solves every level
+    first = payload.build_profile(start, targets, 30_000.0, 50.0)
+    grid = payload._grid(first, MODEL, targets.grid_points, None)
+    levels = payload._coarse_levels(payload.MASS_FLOOR_FRACTION * MODEL.m0, MODEL.m0, None)
+    m_floor = payload.MASS_FLOOR_FRACTION * MODEL.m0
+
+    def march(prof, last):
+        h, hp, _ = grid.basis.values(prof)
+        air = flight_model._air(MODEL, grid.v, h)
+        masses, solved = payload._coarse_march(MODEL, grid, hp[None, :], air, levels, MODEL.m0, m_floor, last)
+        return masses[0], solved[0]
+
+    path, solved = march(first, None)
+    assert np.isnan(solved).sum() == 0  # without a last path every level is solved
+    last = (solved / levels[:, None], path)
     for h1, h1p, unsolved in ((30_030.0, 50.1, 0.3), (60_000.0, 10.0, 0.0)):  # near the last path; far from it
         prof = payload.build_profile(start, targets, h1, h1p)
-        warm = payload.evaluate(prof, MODEL, MODEL.m0, targets, replan)
-        assert np.isnan(replan.coarse[2]).sum() > unsolved * replan.coarse[2].size  # levels not solved
-        cold = payload.evaluate(prof, MODEL, MODEL.m0, targets)
-        assert warm.J == pytest.approx(cold.J, rel=1e-9)
-        np.testing.assert_allclose(warm.mass, cold.mass, rtol=1e-9)
+        warm_path, warm_solved = march(prof, last)
+        assert np.isnan(warm_solved).sum() > unsolved * warm_solved.size  # levels not solved
+        cold_path, _ = march(prof, None)
+        np.testing.assert_allclose(warm_path, cold_path, rtol=1e-9)
 
 
 @pytest.mark.parametrize("with_hpp", [False, True])

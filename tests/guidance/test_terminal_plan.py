@@ -65,9 +65,13 @@ def test_terminal_plan_is_the_cold_search_warm_started(monkeypatch) -> None:
     assert grids == 1 and grids_cold == len(slopes_cold)  # the grid once per plan, not per trial
     assert batches == [1] * n_cold  # one solve per trial slope, none for the result (the search's own)
     assert len(slopes_cold) == n_cold + 1  # (the cold search solves its result again)
-    assert slopes == pytest.approx(slopes_cold[:-1], rel=1e-7, abs=0.0)
-    assert hp in slopes and hp == pytest.approx(hp_cold, rel=1e-7)
-    assert ev.J == pytest.approx(ev_cold.J, rel=1e-9) and ev.cost == pytest.approx(ev_cold.cost, rel=1e-8)
+    # the warm evaluations differ from cold ones by < 1e-7 in J (docs/replan-evaluation.md, session 5), so
+    # the bounded search's later trials part a little (1e-9 relative from the 4th, 1e-4 from the 8th here):
+    # its first trials are the same, its end is within its own tolerance (xatol = 1e-2 s), so is the cost
+    assert slopes[:3] == pytest.approx(slopes_cold[:3], rel=1e-12, abs=0.0)
+    assert slopes == pytest.approx(slopes_cold[:-1], rel=1e-3, abs=0.0)
+    assert hp in slopes and hp == pytest.approx(hp_cold, abs=1e-2)
+    assert ev.J == pytest.approx(ev_cold.J, abs=1e-7) and ev.cost == pytest.approx(ev_cold.cost, abs=1e-7)
 
 
 def test_terminal_plan_is_deterministic() -> None:
