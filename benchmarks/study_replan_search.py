@@ -9,6 +9,7 @@ Usage::
     python benchmarks/study_replan_search.py optima   # the bench re-plans' optima, 0ffa4e1 vehicle (JSON)
     python benchmarks/study_replan_search.py lbfgsb-stop  # L-BFGS-B stopped at a tolerance, not its budget
     python benchmarks/study_replan_search.py launch-starts  # the launch plan with one more start candidate
+    python benchmarks/study_replan_search.py alpha-launch   # flights at alpha 0/2/15 deg with and without it
 
 The cases are benchmarks/bench_guidance.py's paper-mode re-plans (launch, q exit, past V_1) of both
 vehicles (the pinned 0ffa4e1 one from its fixed states, the defaults from a fresh flight).
@@ -234,7 +235,7 @@ def study_lbfgsb_stop() -> None:
 def study_launch_starts() -> None:
     """The launch plan (both vehicles, both modes) from the paper's guess and the mid-range point
     alone, and with one more candidate: h_1 on its bound with the slope of a chord (start to junction,
-    junction to target, start to target) or the mean of the first two (payload.chord_junction)."""
+    junction to target, start to target) or the mean of the first two (measured, not kept: study_alpha_launch)."""
     for vname, params, settings in (("0ffa4e1", bg.VEHICLE_0FFA4E1, bg.settings_0ffa4e1()),
                                     ("defaults", VehicleParams(), GuidanceSettings())):
         model = bg.onboard_model(params, settings)
@@ -244,7 +245,7 @@ def study_launch_starts() -> None:
         up, down = t.h1_max / (t.v1 - start[0]), (t.hf - t.h1_max) / (t.vf - t.v1)
         extras = {"none": None, "chord start-junction": (t.h1_max, up), "chord junction-target": (t.h1_max, down),
                   "chord start-target": (t.h1_max, t.hf / (t.vf - start[0])),
-                  "chord_junction (mean)": payload.chord_junction(start, t)}
+                  "mean of the first two": (t.h1_max, 0.5 * (up + down))}
         for mode, optimise in (("paper", payload.optimise_signum), ("scipy", payload.optimise_scipy)):
             for name, extra in extras.items():
                 candidates = ([extra] if extra else []) + [(settings.h1_guess, settings.h1p_guess), (0.5 * t.h1_max, 0.0)]
@@ -263,10 +264,58 @@ def study_launch_starts() -> None:
                       f"cost = {r.evaluation.cost:.7f}")
 
 
+def study_alpha_launch() -> None:
+    """Why the chord-mean launch candidate was not kept: plain-Python closed-loop flights of the defaults
+    vehicle (Vehicle + GuidanceComputer, paper mode, 0.1 s steps) at alpha = 0, 2, 15 deg (truth and
+    on-board model), the first plan with and without that candidate first: m/m0 at cutoff, re-plans and
+    the launch plan's J."""
+    from fmus.common.units import DEG
+
+    def fly(alpha_deg: float, chord: bool) -> tuple[float, int, float]:
+        params = dataclasses.replace(VehicleParams(), alpha=alpha_deg * DEG)
+        settings = GuidanceSettings()
+        gc = GuidanceComputer(bg.onboard_model(params, settings), settings)
+        vehicle = Vehicle(params)
+        if chord:
+            plain_plan = gc.plan
+
+            def plan(nav, hp_now):  # the candidate first, as it was in GuidanceComputer.plan at 3d6a826
+                if gc.profile is not None:
+                    return plain_plan(nav, hp_now)
+                t = settings.targets()
+                start = (nav.v_i, max(nav.h, 0.0), max(hp_now, 0.0))
+                up, down = t.h1_max / (t.v1 - start[0]), (t.hf - t.h1_max) / (t.vf - t.v1)
+                candidates = [(t.h1_max, 0.5 * (up + down)), (settings.h1_guess, settings.h1p_guess),
+                              (0.5 * (start[1] + settings.h1_max), start[2])]
+                replan = payload.Replan()
+                h1, h1p = payload.best_start(start, nav.mass, gc.model, t, candidates, replan)
+                res = payload.optimise_signum(start, nav.mass, gc.model, t, h1, h1p, replan)
+                gc.profile, gc._v_b = res.profile, res.evaluation.v_b
+                gc.profiles.append(res.profile)
+                gc.cmd.h1, gc.cmd.h1p, gc.cmd.J_predicted = res.h1, res.h1p, res.J
+                gc._last_plan_t = nav.t
+                return True
+
+            gc.plan = plan
+        for _ in range(5_000):
+            nav = bg.navigation(vehicle.observe())
+            c = gc.step(nav)
+            if c.cutoff:
+                break
+            vehicle.step(0.1, c.theta_t, c.throttle)
+        return nav.mass / params.m0, gc.cmd.replans, gc.cmd.J_initial
+
+    for alpha in (0.0, 2.0, 15.0):
+        for chord in (False, True):
+            m, replans, j0 = fly(alpha, chord)
+            print(f"alpha {alpha:4.1f} deg, chord-mean launch candidate {'yes' if chord else 'no '}: m/m0 at cutoff "
+                  f"{m:.5f}, {replans} re-plans, launch J {j0:.5f}")
+
+
 if __name__ == "__main__":
     studies = {"starts": study_starts, "grid": study_grid, "penalty": study_penalty, "mission": study_mission,
                "optima": study_optima, "lbfgsb-stop": study_lbfgsb_stop,
-               "launch-starts": study_launch_starts}
+               "launch-starts": study_launch_starts, "alpha-launch": study_alpha_launch}
     if len(sys.argv) != 2 or sys.argv[1] not in studies:
         raise SystemExit(f"usage: {sys.argv[0]} {{{','.join(studies)}}}")
     studies[sys.argv[1]]()

@@ -178,9 +178,7 @@ class GuidanceComputer:
         targets = s.targets()
         self._last_plan_t = nav.t  # also after a failure: retry no sooner than replan_interval
         candidates = [(s.h1_guess, s.h1p_guess), (0.5 * (start[1] + s.h1_max), start[2])]
-        if self.profile is None:  # the first plan: the chord junction first (the launch optimum lies near it)
-            candidates.insert(0, payload.chord_junction(start, targets))
-        else:
+        if self.profile is not None:
             candidates.insert(0, (self.cmd.h1, self.cmd.h1p))
             v_junction = payload.junction_velocity(start[0], targets)
             if v_junction != self.profile.knots[1]:

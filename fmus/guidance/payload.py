@@ -575,17 +575,6 @@ def h1_bounds(start: Start, targets: Targets) -> tuple[float, float]:
     return start[1], max(targets.h1_max, start[1])
 
 
-def chord_junction(start: Start, targets: Targets) -> tuple[float, float]:
-    """A start candidate: the junction on its altitude bound, with the slope of the mean of the chords
-    from the start to it and from it to the target (the three-point tangent of a cubic Hermite spline
-    through the three points). The launch optimum of both bench vehicles lies on that bound (L-BFGS-B
-    ends there), which SIGNUM's diagonal walk from the paper's guess does not reach."""
-    v0, h0, _ = start
-    v1 = junction_velocity(v0, targets)
-    h1 = h1_bounds(start, targets)[1]
-    return h1, 0.5 * ((h1 - h0) / (v1 - v0) + (targets.hf - h1) / (targets.vf - v1))
-
-
 def _clip(start: Start, targets: Targets, h1: float, h1p: float) -> tuple[float, float]:
     lo, hi = h1_bounds(start, targets)
     return min(max(h1, lo), hi), max(h1p, 0.0)  # h_1' >= 0 (Application)

@@ -85,12 +85,13 @@ def test_paper_law_chatters_and_the_actuator_still_bounds_it(build_dir: Path, na
     reverses more than 5 times in 2 s after terminal entry) and the actuator bounds what is flown.
 
     The Python guidance's paper-law nominal flight chattered up to main 1d9342d (18 reversals in 2 s,
-    docs/replan-search.md); with session 5's re-plan starts (the profile flown continued to the moved
-    junction, the chord junction at launch: other profiles from t = 0) it reverses at most 2 times in
-    2 s outside the switches (3 with them; alpha15 3, dense_atmosphere 2): the chatter depended on the
-    path, not only on the law. What is the law's in every flight is the unbounded command: it steps
-    by ~700 deg/s at re-plans (711 deg/s in this flight: one 0.1 s step to the new profile's Eq. 17
-    angle), where the default law is bounded to 10 deg/s."""
+    docs/replan-search.md); with session 5's re-plan start (the profile flown, continued to the moved
+    junction: other profiles from the first re-plan past V_1 on) it reverses at most 4 times in 2 s
+    outside the switches (`boostsim run --no-progress --set Guidance.slope_from_model=false --set
+    Guidance.theta_rate_max=0`): the chatter depended on the path, not only on the law. What is the
+    law's in every flight is the unbounded command: it steps by ~700 deg/s at re-plans (701.5 deg/s in
+    this flight: one 0.1 s step to the new profile's Eq. 17 angle), where the default law is bounded to
+    10 deg/s."""
     case = next(c for c in CASES if c.name == name)
     result, summary = fly(case, build_dir, ("Guidance.slope_from_model=false", "Guidance.theta_rate_max=0"))
     if reversals_above is not None:

@@ -6,8 +6,8 @@ every case of benchmarks/bench_guidance.py, in both optimiser modes, for the veh
 settings of that commit pinned by keyword (bench_guidance.VEHICLE_0FFA4E1, settings_0ffa4e1), so
 that a change of the defaults leaves the comparison valid. SIGNUM from 0ffa4e1's start visits the same
 lattice points as then (fixtures/signum_paths_0ffa4e1.json). GuidanceComputer.plan itself starts
-elsewhere since session 5 (the profile flown continued to a moved junction; the chord junction at
-launch; docs/replan-search.md): its optima are pinned in
+elsewhere since session 5 when the junction has moved (the profile flown, continued to the moved junction;
+docs/replan-search.md): its optima are pinned in
 fixtures/replan_optima_s5.json (``python benchmarks/study_replan_search.py optima``), and each has a
 cost (J less the penalty, what the optimisers maximise) not below the 0ffa4e1 optimum's at that state.
 """
@@ -65,12 +65,10 @@ def _cost(case: str, h1: float, h1p: float) -> float:
 @pytest.mark.parametrize("case", ["launch", "q exit", "past V_1"])
 def test_signum_optimum_pinned(case: str) -> None:
     """SIGNUM's optimum is a lattice point of its steps: the same point as pinned. From 0ffa4e1
-    (fixtures/replan_optima_0ffa4e1.json; cost = J - penalty at the same state) it moved:
-    launch (56,388 m, 30 s) -> (60,960 m, 28.76 s), J +4.5e-4, cost +2.7e-3 (the chord-junction start
-    on the h_1 bound, where the optimum lies); q exit (56,007 m, 31.25 s) -> (60,579 m, 27.51 s),
-    J -1.4e-4, cost +5.0e-4 (warm-started from that launch optimum); past V_1 (72,076 m, 5 s) ->
-    (104,229 m, 10.47 s), J -5.0e-4, cost +3.0e-2 (the profile flown, continued to the moved junction,
-    as the start: the old walk stopped far below the cost's maximum)."""
+    (fixtures/replan_optima_0ffa4e1.json; cost = J - penalty at the same state) launch and q exit are
+    the same points (J within 3e-9: the warm evaluation, docs/replan-evaluation.md); past V_1 moved
+    (72,076 m, 5 s) -> (104,658 m, 10.20 s), J -5.1e-4, cost +3.1e-2 (the profile flown, continued to the
+    moved junction, as the start: the old walk stopped far below the cost's maximum)."""
     ref = PINNED[f"paper/{case}"]
     cmd = _plan("paper", case).cmd
     assert (cmd.h1, cmd.h1p) == pytest.approx((ref["h1"], ref["h1p"]), abs=1e-6)
@@ -79,10 +77,10 @@ def test_signum_optimum_pinned(case: str) -> None:
 
 @pytest.mark.parametrize("case", ["launch", "q exit", "past V_1"])
 def test_lbfgsb_optimum_pinned(case: str) -> None:
-    """L-BFGS-B's optimum within its own accuracy. From 0ffa4e1 it moved: launch h_1' +1e-3 s,
-    J -1.3e-7, cost -1.7e-8 (it starts from the chord junction now: other points, the same 15-call
-    budget); q exit: the plan is still not taken (the start is the launch optimum, infeasible there);
-    past V_1 (94,393 m, 18.82 s) -> (110,621 m, 7.60 s), J -3.8e-4, cost +2.1e-2 (the profile flown,
+    """L-BFGS-B's optimum within its own accuracy. From 0ffa4e1 it moved: launch h_1' -4e-4 s,
+    J +5e-8 (its 15-call budget stop follows the costs' last digits, which the warm evaluation moves
+    by < 1e-7); q exit: the plan is still not taken (the start is the launch optimum, infeasible there);
+    past V_1 (94,393 m, 18.82 s) -> (110,216 m, 7.61 s), J -3.6e-4, cost +2.1e-2 (the profile flown,
     continued to the moved junction, as the start)."""
     ref = PINNED[f"scipy/{case}"]
     cmd = _plan("scipy", case).cmd
@@ -109,7 +107,7 @@ def test_replan_cost_not_below_0ffa4e1(mode: str, case: str) -> None:
 def test_moved_junction_starts_from_the_profile_flown() -> None:
     """Past V_1 (the junction moves ahead of the vehicle) the first start candidate is the profile
     being flown, h and h' at the new junction (the last optimum's (h_1, h_1') are its values at the
-    old junction, behind the new one); it wins, and SIGNUM's walk from it is 10 batches, not 0ffa4e1's 21; before the
+    old junction, behind the new one); it wins, and SIGNUM's walk from it is 12 batches, not 0ffa4e1's 21; before the
     junction moves (q exit) the first candidate is the last optimum."""
     seen: list[list[tuple[float, float]]] = []
     best_start = payload.best_start
@@ -137,23 +135,9 @@ def test_moved_junction_starts_from_the_profile_flown() -> None:
         assert first == (float(gc.profile.h(v_junction)), float(gc.profile.dh(v_junction)))
         assert first[0] > max(nav.h, gc.cmd.h1)  # the climb continued: above the vehicle and the old junction
         assert seen[-1][1] == (gc.cmd.h1, gc.cmd.h1p)
-        assert len(batches) == 10 and sum(batches) == 25
+        assert len(batches) == 12 and sum(batches) == 30
         assert _cost(case, warm.cmd.h1, warm.cmd.h1p) > _cost(case, REFERENCE["paper/past V_1"]["h1"],
                                                                REFERENCE["paper/past V_1"]["h1p"]) + 1e-2
-
-
-def test_launch_starts_from_the_chord_junction() -> None:
-    """The first plan's first candidate is h_1 on its bound with the mean slope of the chords from the
-    pad to it and from it to the target (about 30 s for this vehicle); SIGNUM walks 6 batches from it
-    (10 from the paper's h1_guess = 160,000 ft, which stays the other candidate)."""
-    start, _ = _start("launch")
-    h1, h1p = payload.chord_junction(start, TARGETS)
-    assert h1 == TARGETS.h1_max
-    chords = (TARGETS.h1_max / (TARGETS.v1 - start[0]), (TARGETS.hf - TARGETS.h1_max) / (TARGETS.vf - TARGETS.v1))
-    assert h1p == pytest.approx(0.5 * sum(chords), rel=1e-12) and h1p == pytest.approx(30.01, abs=0.01)
-    batches = bench_guidance.count_solves(lambda: _plan("paper", "launch"))
-    assert batches[0] == 5  # three candidates and the first one's two penalty differences
-    assert len(batches) == 6 and sum(batches) == 12
 
 
 def _launch_evaluation() -> tuple[payload.Profile, payload.Evaluation]:
@@ -406,6 +390,6 @@ def test_lbfgsb_replan_is_batches_of_three() -> None:
     """An L-BFGS-B re-plan is best_start's batch of its candidates (no penalty differences: L-BFGS-B
     does not use them) and then one batch of three per point (the cost and its two differences)."""
     batches = bench_guidance.count_solves(lambda: _plan("scipy", "launch"))
-    assert batches[0] == 3  # the three launch candidates alone
+    assert batches[0] == 2  # the two launch candidates alone
     assert batches[1] == 2  # the start again (in the Replan's memo) and its two differences
     assert set(batches[2:]) == {3}
