@@ -10,11 +10,11 @@
 
 * a guidance FMU whose names differ from the contract flies once the .ssd maps them.
 
-Measured (``boostsim run``, 0.1 s Gauss-Seidel, guidance first; m0 = 22,000 slug, S_W = 2,000 ft^2; session 5,
-with its re-plan starts): nominal cutoff t = 271.5 s, h = 398,966 ft, gamma_i = 0.354 deg, m/m0 = 0.0878
-(1.6 s wall); C guidance (its table made from the session-3 nominal, kept) t = 273.2 s, h = 398,884 ft,
-gamma_i = 0.390 deg, m/m0 = 0.0875 (0.6 s wall); wall times: medians of 5 on the session-5 machine, load
-2.0-2.3 -- docs/swap-guidance.md.
+Measured (``boostsim run``, 0.1 s Gauss-Seidel, guidance first; m0 = 22,000 slug, S_W = 2,000 ft^2; session 5):
+nominal cutoff t = 273.1 s, h = 398,892 ft, gamma_i = 0.379 deg, m/m0 = 0.0879 (2.7 s wall); C guidance (its
+table made from the session-3 nominal, kept) t = 273.2 s, h = 398,884 ft, gamma_i = 0.390 deg, m/m0 = 0.0875
+(1.2 s wall); wall times: medians of 5 alternating ``nice -n 10`` runs on the session-5 machine at load 6.0-6.6
+-- docs/swap-guidance.md.
 Asserted: the orbit criteria of boostsim.mission, 262 s < t_cutoff < 285 s, 0.08 < m/m0 < 0.1
 (:data:`CUTOFF_TIME_S`).
 """
