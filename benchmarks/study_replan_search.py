@@ -57,6 +57,17 @@ def search(model, settings, start, mass, candidates, targets=None):
     return payload.optimise_signum(start, mass, model, targets, h1, h1p, replan)
 
 
+def _fly(vehicle: Vehicle, gc: GuidanceComputer):
+    """The closed loop to cutoff (0.1 s steps, at most 500 s): the last navigation."""
+    for _ in range(5_000):
+        nav = bg.navigation(vehicle.observe())
+        c = gc.step(nav)
+        if c.cutoff:
+            break
+        vehicle.step(0.1, c.theta_t, c.throttle)
+    return nav
+
+
 def study_starts() -> None:
     for vname, case, model, settings, start, mass, candidates in cases():
         targets = settings.targets()
@@ -123,12 +134,7 @@ def study_mission() -> None:
         return ok
 
     gc.plan = counted
-    for _ in range(5_000):
-        nav = bg.navigation(vehicle.observe())
-        c = gc.step(nav)
-        if c.cutoff:
-            break
-        vehicle.step(0.1, c.theta_t, c.throttle)
+    _fly(vehicle, gc)
     for t, v, h1, h1p, j, dt, batches in rows:
         print(f"t = {t:6.1f} s, V_i = {v / bg.FT:6.0f} ft/s: h_1 = {h1:9.2f} m, h_1' = {h1p:7.4f} s, J = {j:.8f}; "
               f"{dt * 1e3:6.1f} ms (with counting), {len(batches):2d} batches, {sum(batches):3d} profiles")
@@ -223,12 +229,7 @@ def study_lbfgsb_stop() -> None:
         return ok
 
     gc.plan = compared
-    for _ in range(5_000):
-        nav = bg.navigation(vehicle.observe())
-        c = gc.step(nav)
-        if c.cutoff:
-            break
-        vehicle.step(0.1, c.theta_t, c.throttle)
+    _fly(vehicle, gc)
     print(f"tolerance-stop flight: cutoff m/m0 = {vehicle.observe().mass / params.m0:.6f}")
 
 
@@ -297,12 +298,7 @@ def study_alpha_launch() -> None:
                 return True
 
             gc.plan = plan
-        for _ in range(5_000):
-            nav = bg.navigation(vehicle.observe())
-            c = gc.step(nav)
-            if c.cutoff:
-                break
-            vehicle.step(0.1, c.theta_t, c.throttle)
+        nav = _fly(vehicle, gc)
         return nav.mass / params.m0, gc.cmd.replans, gc.cmd.J_initial
 
     for alpha in (0.0, 2.0, 15.0):
