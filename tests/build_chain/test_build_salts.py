@@ -43,6 +43,9 @@ def fake_dist(site: Path, version: str) -> Path:
 def test_python_salt_is_cached_and_equals_a_fresh_look_up(tmp_path: Path, monkeypatch):
     from importlib.metadata import version
 
+    # a fresh venv's site-packages changed a moment ago (its first __pycache__): the racy window would
+    # rightly keep the record out (the next test); here only the caching itself is checked
+    monkeypatch.setattr(build_all, "_RACY_NS", 0)
     src = tmp_path / "src.txt"
     src.write_text("x")
     targets = registry(src, build_all.PYTHON_SALT)
@@ -56,6 +59,20 @@ def test_python_salt_is_cached_and_equals_a_fresh_look_up(tmp_path: Path, monkey
 
     monkeypatch.setattr(build_all, "_read_versions", no_look_up)
     assert not built(tmp_path / "build", targets)  # from the record, nothing looked up
+
+
+def test_nothing_recorded_while_a_sys_path_folder_just_changed(tmp_path: Path, monkeypatch):
+    """A folder on sys.path changed within the last 2 s (a fresh install, say) may change again within its
+    timestamp's granularity: the versions are looked up but not recorded, so the next process looks
+    them up again."""
+    site = tmp_path / "site"
+    site.mkdir()  # its mtime is now
+    monkeypatch.syspath_prepend(str(site))
+    src = tmp_path / "src.txt"
+    src.write_text("x")
+    assert built(tmp_path / "build", registry(src, build_all.PYTHON_SALT))
+    state = json.loads((tmp_path / "build" / build_all.STATE_FILE).read_text())
+    assert "pythonfmu numpy scipy" not in state.get(build_all.SALTS_KEY, {})
 
 
 @pytest.mark.parametrize("change", ["install", "edit in place", "remove"])
