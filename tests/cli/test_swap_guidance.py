@@ -11,9 +11,9 @@
 * a guidance FMU whose names differ from the contract flies once the .ssd maps them.
 
 Measured (``boostsim run``, 0.1 s Gauss-Seidel, guidance first; m0 = 22,000 slug, S_W = 2,000 ft^2; session 5):
-nominal cutoff t = 273.1 s, h = 398,892 ft, gamma_i = 0.379 deg, m/m0 = 0.0879 (2.7 s wall); C guidance (its
+nominal cutoff t = 273.1 s, h = 398,892 ft, gamma_i = 0.379 deg, m/m0 = 0.0879 (0.99 s wall); C guidance (its
 table made from the session-3 nominal, kept) t = 273.2 s, h = 398,884 ft, gamma_i = 0.390 deg, m/m0 = 0.0875
-(1.2 s wall); wall times: medians of 5 alternating ``nice -n 10`` runs on the session-5 machine at load 6.0-6.6
+(0.45 s wall); wall times: the summary's wall_s, medians of 5 alternating runs on the session-5 machine at load 0.1-0.4
 -- docs/swap-guidance.md.
 Asserted: the orbit criteria of boostsim.mission, 262 s < t_cutoff < 285 s, 0.08 < m/m0 < 0.1
 (:data:`CUTOFF_TIME_S`).
