@@ -163,6 +163,7 @@ def _salt_value(salt: SaltLike, cache: dict) -> tuple[str, bool]:
         key = " ".join(packages)
         rec = cache.get(key)
         if (isinstance(rec, dict) and isinstance(rec.get("files"), list) and isinstance(rec.get("versions"), list)
+                and all(isinstance(f, str) for f in rec["files"] + rec["versions"])  # a hand-edited state: look up
                 and rec.get("fingerprint") is not None and _fingerprint(rec["files"]) == rec["fingerprint"]):
             return list(rec["versions"])
         found, files = _read_versions(packages)

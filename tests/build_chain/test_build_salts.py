@@ -61,6 +61,26 @@ def test_python_salt_is_cached_and_equals_a_fresh_look_up(tmp_path: Path, monkey
     assert not built(tmp_path / "build", targets)  # from the record, nothing looked up
 
 
+@pytest.mark.parametrize("record", [["not", "a", "dict"], {"versions": "numpy=1", "files": [], "fingerprint": 1},
+                                    {"versions": [1], "files": [3], "fingerprint": []},
+                                    {"versions": [], "files": [["nested"]], "fingerprint": []}])
+def test_a_damaged_salt_record_is_looked_up_again(tmp_path: Path, monkeypatch, record):
+    """A state file whose salt record was damaged or edited by hand: the versions are looked up again and
+    recorded afresh, no traceback, and nothing rebuilds that was up to date."""
+    monkeypatch.setattr(build_all, "_RACY_NS", 0)
+    src = tmp_path / "src.txt"
+    src.write_text("x")
+    targets = registry(src, build_all.PYTHON_SALT)
+    assert built(tmp_path / "build", targets)
+    state_file = tmp_path / "build" / build_all.STATE_FILE
+    state = json.loads(state_file.read_text())
+    good = state[build_all.SALTS_KEY]["pythonfmu numpy scipy"]
+    state[build_all.SALTS_KEY]["pythonfmu numpy scipy"] = record
+    state_file.write_text(json.dumps(state))
+    assert not built(tmp_path / "build", targets)  # the same salt from a fresh look-up: up to date
+    assert json.loads(state_file.read_text())[build_all.SALTS_KEY]["pythonfmu numpy scipy"] == good
+
+
 def test_nothing_recorded_while_a_sys_path_folder_just_changed(tmp_path: Path, monkeypatch):
     """A folder on sys.path changed within the last 2 s (a fresh install, say) may change again within its
     timestamp's granularity: the versions are looked up but not recorded, so the next process looks
