@@ -14,6 +14,9 @@ Either way the child has stdin from /dev/null, stderr into ``stderr_path`` (if g
 ``env`` variables set, its own session if ``new_session`` (a terminal's Ctrl-C then reaches only
 the parent, which forwards it), and SIGINT/SIGTERM arriving before ``entry`` installs its own
 handlers are collected in ``early`` (signal numbers), never lost and never the default action.
+An object the parent already holds (e.g. the opened system) can be handed to a forked child with
+``inherit``: the child gets it from :func:`inherited` (``None`` in a fresh interpreter, which must make
+its own from ``job``).
 """
 from __future__ import annotations
 
@@ -43,6 +46,15 @@ sys.exit(_entry(sys.argv[1])(json.loads(sys.argv[2]), early))
 """
 
 
+#: the object :func:`start`'s ``inherit`` handed to this process, if it is a forked child
+_inherited: Any = None
+
+
+def inherited() -> Any:
+    """What the parent passed as ``inherit`` to :func:`start`, in a forked child; ``None`` otherwise."""
+    return _inherited
+
+
 def _entry(name: str) -> Any:
     module, _, function = name.partition(":")
     return getattr(importlib.import_module(module), function)
@@ -54,9 +66,10 @@ def forks() -> bool:
 
 
 def start(entry: str, job: dict, *, stderr_path: Optional[Path] = None, stdout_path: Optional[Path] = None,
-          env: Optional[dict[str, str]] = None, new_session: bool = False) -> Any:
+          env: Optional[dict[str, str]] = None, new_session: bool = False, inherit: Any = None) -> Any:
     """Run ``entry(job, early)`` in a child process (see the module docstring); returns its handle.
-    ``stdout_path``: the child's stdout goes there (default: this process's)."""
+    ``stdout_path``: the child's stdout goes there (default: this process's); ``inherit``: what a
+    forked child's :func:`inherited` returns (a fresh interpreter gets ``None``)."""
     env = dict(env or {})
     if not forks():
         with contextlib.ExitStack() as files:
@@ -76,14 +89,16 @@ def start(entry: str, job: dict, *, stderr_path: Optional[Path] = None, stdout_p
             warnings.simplefilter("ignore", DeprecationWarning)
             pid = os.fork()
         if pid == 0:
-            _run_forked(function, job, stderr_path, stdout_path, env, new_session, mask)  # never returns
+            _run_forked(function, job, stderr_path, stdout_path, env, new_session, mask, inherit)  # never returns
     finally:
         signal.pthread_sigmask(signal.SIG_SETMASK, mask)
     return ForkedChild(pid)
 
 
 def _run_forked(function: Any, job: dict, stderr_path: Optional[Path], stdout_path: Optional[Path],
-                env: dict[str, str], new_session: bool, mask: Any) -> None:
+                env: dict[str, str], new_session: bool, mask: Any, inherit: Any) -> None:
+    global _inherited
+    _inherited = inherit
     code = 1
     try:
         early: list[int] = []

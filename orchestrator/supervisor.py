@@ -38,6 +38,7 @@ from typing import Any, Callable, Iterator, Optional
 
 import numpy as np
 
+from .child import inherited as inherited_system
 from .child import start as start_child
 from .errors import OrchestratorError
 
@@ -150,13 +151,12 @@ def run_supervised(system_path: Path, *, out_dir: Path, output_name: str, output
 
     previous = {s: signal.signal(s, forward) for s in (signal.SIGINT, signal.SIGTERM)}
     wall0 = time.perf_counter()
-    global _loaded_for_child
-    _loaded_for_child = loaded if loaded is not None and (loaded._tmpdir is not None or
-                                                          Path(system_path).suffix.lower() != ".ssp") else None
+    reusable = loaded if loaded is not None and (loaded._tmpdir is not None or
+                                                 Path(system_path).suffix.lower() != ".ssp") else None
     try:
         # own session: a terminal's Ctrl-C reaches the supervisor only, which forwards it once
         child = start_child("orchestrator.supervisor:_child", job, stderr_path=work / "stderr.txt", env=env,
-                            new_session=True)
+                            new_session=True, inherit=reusable)
         for name in received[:1]:  # arrived while the child was being started (not forwarded yet)
             with contextlib.suppress(ProcessLookupError):
                 child.send_signal(getattr(signal, name))
@@ -221,7 +221,6 @@ def run_supervised(system_path: Path, *, out_dir: Path, output_name: str, output
                            strings=dict(outcome.get("strings", {})))
         return result, (received[0] if received else None)
     finally:
-        _loaded_for_child = None
         if child is not None and child.poll() is None:
             child.kill()
             child.wait()
@@ -255,10 +254,6 @@ def _order(job: dict) -> list[str]:
 
 # -- the child (orchestrator.child: a fork of the supervisor, else a fresh interpreter) --------------
 
-#: the open system of the run being started (inherited by a forked child, None in a fresh interpreter)
-_loaded_for_child: Any = None
-
-
 def _child(job: dict, early: Optional[list[int]] = None) -> int:
     from . import api
 
@@ -270,7 +265,7 @@ def _child(job: dict, early: Optional[list[int]] = None) -> int:
     trace = np.memmap(job["trace"], dtype=np.float64, mode="r+", shape=(2,))
     outcome_path = Path(job["outcome"])
     try:
-        reused = _loaded_for_child  # (its extracted files belong to the supervisor, which removes them)
+        reused = inherited_system()  # (its extracted files belong to the supervisor, which removes them)
         system = reused if reused is not None else api.load(job["system"], job.get("system_file"))
         _write_layout(system, Path(job["signals"]))  # known before anything runs
         order = json.loads(Path(job["signals"]).with_name("order.json").read_text())

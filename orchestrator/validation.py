@@ -97,9 +97,6 @@ def check_system(system: System) -> list[str]:
 
 #: seconds the FMUs of one system get to load and initialise in :func:`probe_binaries`
 PROBE_SECONDS = 300.0
-#: the system being probed, already checked (inherited by a forked probe process, which then neither
-#: reads nor checks it again: ~50 ms here; None in a fresh interpreter, which reads it)
-_checked_for_probe: Optional[System] = None
 
 def probe_binaries(system: System) -> list[str]:
     """Load, instantiate and initialise every FMU the way a run does, then free them (problems listed).
@@ -125,13 +122,9 @@ def probe_binaries(system: System) -> list[str]:
         trace_path.write_bytes(bytes(16))
         job = {"ssd": str(Path(system.ssd_path).resolve()), "trace": str(trace_path), "result": str(result_path)}
         (work / "tmp").mkdir()
-        global _checked_for_probe
-        _checked_for_probe = system
-        try:
-            child = start("orchestrator.validation:_probe_child", job, stdout_path=work / "stdout.txt",
-                          stderr_path=work / "stderr.txt", env={"TMPDIR": str(work / "tmp")})
-        finally:
-            _checked_for_probe = None
+        # a forked probe inherits the system, already checked: it neither reads nor checks it again (~50 ms)
+        child = start("orchestrator.validation:_probe_child", job, stdout_path=work / "stdout.txt",
+                      stderr_path=work / "stderr.txt", env={"TMPDIR": str(work / "tmp")}, inherit=system)
         try:
             code = child.wait(timeout=PROBE_SECONDS)
         except subprocess.TimeoutExpired:
@@ -176,7 +169,9 @@ def _probe_child(job: dict, early: Optional[list[int]] = None) -> int:
         signal.signal(s, signal.SIG_DFL if s == signal.SIGTERM else signal.default_int_handler)
     if early:
         return 128 + early[0]
-    inherited = _checked_for_probe  # (its extracted files belong to the parent, which removes them)
+    from .child import inherited as inherited_system
+
+    inherited = inherited_system()  # (its extracted files belong to the parent, which removes them)
     system = inherited if inherited is not None else open_system(job["ssd"])
     try:
         trace = np.memmap(job["trace"], dtype=np.float64, mode="r+", shape=(2,))

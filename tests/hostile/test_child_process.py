@@ -68,3 +68,19 @@ def test_a_run_and_a_crash_in_flight_are_the_same_either_way(way: str, tmp_path:
     assert r.code == 1 and r.first_error == "error: run Vehicle crashed (SIGSEGV) during fmi2DoStep at t=0.5", r.err
     assert len(read_csv_rows(out / "results.csv")) == 6  # t = 0 .. 0.5
     assert json.loads((out / "summary.json").read_text())["steps"] == 5
+
+
+def _write_inherited(job: dict, early: list[int]) -> int:
+    Path(job["out"]).write_text(repr(orchestrator.child.inherited()))
+    return 0
+
+
+def test_a_forked_child_gets_what_the_parent_hands_it(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """``start(..., inherit=obj)``: a forked child's ``inherited()`` is ``obj`` (the supervisor and the
+    validation probe hand over the system they opened); the parent's own ``inherited()`` stays ``None``."""
+    monkeypatch.setattr(orchestrator.child, "forks", lambda: True)
+    out = tmp_path / "inherited.txt"
+    child = orchestrator.child.start(f"{__name__}:_write_inherited", {"out": str(out)}, inherit=("system", 42))
+    assert child.wait(timeout=60) == 0
+    assert out.read_text() == repr(("system", 42))
+    assert orchestrator.child.inherited() is None
